@@ -1,0 +1,108 @@
+cmake_minimum_required(VERSION 3.25)
+project(concepttree VERSION 0.1.0 LANGUAGES C CXX)
+
+# ConceptTree: an explainable high-level policy for a robot arm.
+# The method lives in common/ (no gRPC), services in services/, the CLI in tools/.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(CT_WERROR "Treat compiler warnings as errors" OFF)
+option(CT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CT_BUILD_TESTS "Build the tests" ON)
+option(CT_BUILD_BENCH "Build the benchmarks" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+add_compile_options(-Wall -Wextra
+  # OpenCV 4.6 headers mix enums in arithmetic, which C++20 deprecates.
+  -Wno-deprecated-enum-enum-conversion)
+if(CT_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(CT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+find_package(absl REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio dnn)
+find_package(Protobuf 3.21 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Python with Debian's scientific modules (sklearn, numpy, onnx): the independent
+# references the tests compare against. Not the first python3 on PATH.
+set(CT_REFERENCE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python interpreter with python3-sklearn")
+set(CT_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "Optional shared assets (pretrained test models)")
+
+include_directories(${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+
+enable_testing()
+if(CT_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# ct_add_test(NAME name SOURCES a.cc ... LIBS lib ... [LABELS l ...] [FIXTURES f ...])
+# FIXTURES: CTest fixtures (set up by another test) that every test case requires.
+function(ct_add_test)
+  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
+  if(NOT CT_BUILD_TESTS)
+    return()
+  endif()
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gmock GTest::gtest_main)
+  set_target_properties(${T_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${T_NAME}
+    TEST_PREFIX "${T_NAME}."
+    WORKING_DIRECTORY ${CMAKE_BINARY_DIR}
+    PROPERTIES LABELS "${T_LABELS}" FIXTURES_REQUIRED "${T_FIXTURES}"
+               ENVIRONMENT "CT_SOURCE_DIR=${CMAKE_SOURCE_DIR};CT_BINARY_DIR=${CMAKE_BINARY_DIR};CT_PYTHON=${CT_REFERENCE_PYTHON};CT_SHARED_DIR=${CT_SHARED_DIR}"
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# Every sub-folder with a CMakeLists.txt joins the build (so rooms can grow independently).
+# CT_SKIP_DIRS: folder names to leave out (for building one room while another is torn up).
+set(CT_SKIP_DIRS "" CACHE STRING "Sub-folder names to leave out of the build")
+function(ct_add_children dir)
+  file(GLOB children LIST_DIRECTORIES true ${dir}/*)
+  list(SORT children)
+  foreach(child ${children})
+    get_filename_component(child_name ${child} NAME)
+    if(child_name IN_LIST CT_SKIP_DIRS)
+      continue()
+    endif()
+    if(IS_DIRECTORY ${child} AND EXISTS ${child}/CMakeLists.txt)
+      add_subdirectory(${child})
+    endif()
+  endforeach()
+endfunction()
+
+add_subdirectory(proto)
+add_subdirectory(common)
+add_subdirectory(tools)
+if(EXISTS ${CMAKE_SOURCE_DIR}/services/CMakeLists.txt)
+  add_subdirectory(services)
+endif()
+if(CT_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(CT_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Installs every Debian package the build, the tests and the demo need.
+# Non-interactive and idempotent: packages already present are not touched, and
+# `apt-get update` runs only when something is missing and the lists are stale.
+# Works as root or through sudo. Nothing is fetched from anywhere but Debian.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build ccache pkg-config git
+  # core libraries
+  libabsl-dev libeigen3-dev libopencv-dev nlohmann-json3-dev
+  libprotobuf-dev protobuf-compiler
+  # services
+  libgrpc++-dev protobuf-compiler-grpc libsqlite3-dev sqlite3
+  # tests and benchmarks
+  libgtest-dev libgmock-dev googletest libbenchmark-dev
+  # independent references used by the tests (run with /usr/bin/python3)
+  python3 python3-numpy python3-sklearn python3-onnx
+  # rendering decision trees to SVG/PNG (optional at run time)
+  graphviz
+)
+
+if [[ $(id -u) -eq 0 ]]; then
+  SUDO=()
+elif command -v sudo >/dev/null 2>&1; then
+  SUDO=(sudo)
+else
+  echo "setup.sh: need root or sudo to install packages" >&2
+  exit 1
+fi
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "setup.sh: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "setup.sh: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+# Update the package lists only when they are older than a day or absent.
+lists=/var/lib/apt/lists
+if [[ -z $(find "$lists" -maxdepth 1 -name '*Packages*' -mmin -1440 2>/dev/null | head -1) ]]; then
+  "${SUDO[@]}" apt-get update -q
+fi
+if ! "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"; then
+  # A stale list can name versions the mirror no longer has: refresh once and retry.
+  "${SUDO[@]}" apt-get update -q
+  "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
