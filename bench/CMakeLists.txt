@@ -1,1 +1,5 @@
+# Benchmarks (Google Benchmark). They are built, not run, by scripts/test.sh;
+# scripts/bench.sh runs them beside the Python peers.
 ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
+add_executable(tree_bench tree_bench.cc)
+target_link_libraries(tree_bench PRIVATE ct_tree benchmark::benchmark)
