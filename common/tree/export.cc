@@ -12,6 +12,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
 #include "common/util/csv.h"
+#include "common/util/status_macros.h"
 #include "nlohmann/json.hpp"
 
 namespace concepttree::tree {
@@ -35,8 +36,12 @@ std::string ExportText(const TreeModel& m, const TextExportOptions& o) {
   const int k = m.num_classes();
   std::function<void(int, int)> rec = [&](int node, int depth) {
     std::string indent;
-    for (int d = 0; d < depth; ++d) indent += "|" + std::string(o.spacing, ' ');
-    indent = indent.substr(0, indent.size() - o.spacing) + std::string(o.spacing, '-');
+    for (int d = 0; d < depth; ++d) {
+      indent.push_back('|');
+      indent.append(o.spacing, ' ');
+    }
+    indent.resize(indent.size() - o.spacing);
+    indent.append(o.spacing, '-');
     // With a single class sklearn prints the argmax index instead of the class name.
     const std::string class_name = k == 1 ? "0" : m.classes[m.LeafClass(node)];
     auto add_leaf = [&]() {
@@ -145,21 +150,34 @@ std::string ExportJson(const TreeModel& m) {
 absl::Status RenderDot(const std::string& dot, const std::string& out_path) {
   const std::string ext = std::filesystem::path(out_path).extension().string();
   std::string fmt;
-  if (ext == ".svg") fmt = "svg";
-  else if (ext == ".png") fmt = "png";
-  else if (ext == ".pdf") fmt = "pdf";
-  else
+  if (ext == ".svg") {
+    fmt = "-Tsvg";
+  } else if (ext == ".png") {
+    fmt = "-Tpng";
+  } else if (ext == ".pdf") {
+    fmt = "-Tpdf";
+  } else {
     return absl::InvalidArgumentError(
         absl::StrCat("cannot render to '", out_path, "': use a .svg, .png or .pdf file name"));
-  if (std::system("command -v dot >/dev/null 2>&1") != 0)
-    return absl::FailedPreconditionError("Graphviz 'dot' is not installed (apt-get install graphviz)");
+  }
   const std::string dot_path = out_path + ".dot.tmp";
   RETURN_IF_ERROR(util::WriteFile(dot_path, dot));
-  const std::string cmd = absl::StrCat("dot -T", fmt, " -o '", out_path, "' '", dot_path, "' 2>&1");
-  const int rc = std::system(cmd.c_str());
+  // fork + exec (no shell): file names are passed as they are.
+  const std::string out_flag = "-o" + out_path;
+  const pid_t pid = fork();
+  if (pid < 0) return absl::InternalError("fork failed while running Graphviz dot");
+  if (pid == 0) {
+    const char* argv[] = {"dot", fmt.c_str(), out_flag.c_str(), dot_path.c_str(), nullptr};
+    execvp("dot", const_cast<char* const*>(argv));
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
   std::remove(dot_path.c_str());
-  if (rc != 0)
-    return absl::InternalError(absl::StrCat("dot failed rendering '", out_path, "' (exit ", WEXITSTATUS(rc), ")"));
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127)
+    return absl::FailedPreconditionError("Graphviz 'dot' is not installed (apt-get install graphviz)");
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    return absl::InternalError(absl::StrCat("dot failed rendering '", out_path, "'"));
   return absl::OkStatus();
 }
 

@@ -30,8 +30,7 @@ absl::StatusOr<CsvTable> ParseCsv(std::string_view text, std::string source) {
     record.push_back(std::move(field));
     field.clear();
     field_was_quoted = false;
-    // A blank line (one empty unquoted field) is skipped.
-    if (!(record.size() == 1 && record[0].empty())) {
+    {
       if (t.header.empty()) {
         t.header = std::move(record);
       } else {
