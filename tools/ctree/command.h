@@ -3,6 +3,7 @@
 #pragma once
 
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -20,7 +21,17 @@ struct Command {
   std::function<absl::Status(Args&)> run;
 };
 
-// Usage errors (bad flags) are InvalidArgument from Args; they exit with code 2.
+// Every tools/ctree/*_commands.cc registers its group at static-initialisation time:
+//   CT_REGISTER_COMMANDS(SimCommands);   // std::vector<Command> SimCommands();
+std::vector<Command>& CommandRegistry();
+struct CommandRegistrar {
+  explicit CommandRegistrar(std::vector<Command> (*make)()) {
+    for (auto& c : make()) CommandRegistry().push_back(std::move(c));
+  }
+};
+#define CT_REGISTER_COMMANDS(fn) \
+  static ::concepttree::cli::CommandRegistrar ct_registrar_##fn(&fn)
+
 std::vector<Command> TreeCommands();
 
 }  // namespace concepttree::cli

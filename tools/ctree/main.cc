@@ -12,11 +12,7 @@ namespace {
 using concepttree::cli::Args;
 using concepttree::cli::Command;
 
-std::vector<Command> AllCommands() {
-  std::vector<Command> all;
-  for (auto& c : concepttree::cli::TreeCommands()) all.push_back(std::move(c));
-  return all;
-}
+const std::vector<Command>& AllCommands() { return concepttree::cli::CommandRegistry(); }
 
 void PrintOverview(const std::vector<Command>& cmds, const std::string& group) {
   std::printf("ctree - ConceptTree: an explainable high-level robot policy\n\n");
@@ -27,8 +23,15 @@ void PrintOverview(const std::vector<Command>& cmds, const std::string& group) {
 
 }  // namespace
 
+namespace concepttree::cli {
+std::vector<Command>& CommandRegistry() {
+  static std::vector<Command> registry;
+  return registry;
+}
+}  // namespace concepttree::cli
+
 int main(int argc, char** argv) {
-  const auto cmds = AllCommands();
+  const auto& cmds = AllCommands();
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
       std::string(argv[1]) == "help") {
     PrintOverview(cmds, "");

@@ -288,4 +288,6 @@ std::vector<Command> TreeCommands() {
   };
 }
 
+CT_REGISTER_COMMANDS(TreeCommands);
+
 }  // namespace concepttree::cli
