@@ -1,0 +1,8 @@
+ct_add_test(NAME concept_layer_test
+  SOURCES concept_layer_test.cc
+  LIBS ct_concept
+  LABELS concept unit)
+ct_add_test(NAME concept_trainer_test
+  SOURCES trainer_test.cc
+  LIBS ct_concept
+  LABELS concept unit)
