@@ -43,6 +43,8 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio dnn)
 find_package(Protobuf 3.21 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 
 # Python with Debian's scientific modules (sklearn, numpy, onnx): the independent

@@ -18,7 +18,6 @@ protobuf_generate(TARGET ct_proto LANGUAGE cpp
   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
 
 # gRPC stubs, built once as one library that every service and client links.
-find_package(gRPC CONFIG REQUIRED)
 find_program(CT_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 add_library(ct_grpc ${CT_RPC_PROTOS})
 target_link_libraries(ct_grpc PUBLIC ct_proto gRPC::grpc++)

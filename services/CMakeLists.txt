@@ -1,0 +1,1 @@
+ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
