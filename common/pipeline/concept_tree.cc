@@ -1,0 +1,260 @@
+#include "common/pipeline/concept_tree.h"
+
+#include <ctime>
+#include <map>
+
+#include "absl/strings/str_cat.h"
+#include "common/concept/trainer.h"
+#include "common/model/model_file.h"
+#include "common/tree/history.h"
+#include "common/util/status_macros.h"
+
+namespace concepttree::pipeline {
+
+void ConceptLayerToProto(const concept_layer::ConceptLayer& layer, v1::ConceptLayerParams* out) {
+  out->Clear();
+  out->set_num_concepts(layer.num_concepts());
+  out->set_feature_dim(layer.input_dim());
+  for (int k = 0; k < layer.num_concepts(); ++k)
+    for (int j = 0; j < layer.input_dim(); ++j) out->add_weights(layer.W(k, j));
+  for (int k = 0; k < layer.num_concepts(); ++k) {
+    out->add_scale(layer.p(k));
+    out->add_offset(layer.q(k));
+  }
+}
+
+absl::StatusOr<concept_layer::ConceptLayer> ConceptLayerFromProto(const v1::ConceptLayerParams& p) {
+  const int m = p.num_concepts(), d = p.feature_dim();
+  if (m <= 0 || d <= 0 || p.weights_size() != static_cast<int64_t>(m) * d || p.scale_size() != m ||
+      p.offset_size() != m)
+    return absl::DataLossError(absl::StrCat("concept layer arrays do not match its shape ", m, " x ", d));
+  concept_layer::ConceptLayer l;
+  l.W.resize(m, d);
+  l.p.resize(m);
+  l.q.resize(m);
+  for (int k = 0; k < m; ++k) {
+    for (int j = 0; j < d; ++j) l.W(k, j) = p.weights(k * d + j);
+    l.p(k) = p.scale(k);
+    l.q(k) = p.offset(k);
+  }
+  RETURN_IF_ERROR(l.Validate());
+  return l;
+}
+
+absl::StatusOr<tree::TreeModel> FitTreeOnConcepts(const std::vector<std::vector<tree::SkillWindow>>& episodes,
+                                                  const std::vector<std::string>& names, bool history,
+                                                  const tree::TreeOptions& options) {
+  ASSIGN_OR_RETURN(tree::TrainingSet rows,
+                   history ? tree::BuildHistoryRows(episodes, names) : tree::BuildFrameRows(episodes, names));
+  return tree::FitDecisionTree(rows, options);
+}
+
+absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
+                                               const std::vector<std::string>& names, const std::string& task,
+                                               const EncoderDescription& encoder, const TrainOptions& options) {
+  if (episodes.empty()) return absl::InvalidArgumentError("no training episodes");
+  const int m = static_cast<int>(names.size());
+  if (m == 0) return absl::InvalidArgumentError("empty concept set");
+  // Skills in sorted order (the tree's class order), ids for the skill head.
+  std::map<std::string, int> skill_ids;
+  int64_t n = 0;
+  int d = -1;
+  for (const auto& ep : episodes) {
+    if (ep.windows.empty())
+      return absl::InvalidArgumentError(absl::StrCat("episode '", ep.episode_id, "' has no skill windows"));
+    for (size_t t = 0; t < ep.windows.size(); ++t) {
+      const auto& w = ep.windows[t];
+      if (w.features.rows() == 0)
+        return absl::InvalidArgumentError(absl::StrCat("episode '", ep.episode_id, "' step ", t, " has no frames"));
+      if (d < 0) d = static_cast<int>(w.features.cols());
+      if (w.features.cols() != d)
+        return absl::InvalidArgumentError(absl::StrCat("episode '", ep.episode_id, "' step ", t, ": features are ",
+                                                       w.features.cols(), "-d, expected ", d));
+      if (w.labels.rows() != w.features.rows() || w.labels.cols() != m)
+        return absl::InvalidArgumentError(absl::StrCat("episode '", ep.episode_id, "' step ", t, ": labels are ",
+                                                       w.labels.rows(), " x ", w.labels.cols(), ", expected ",
+                                                       w.features.rows(), " x ", m));
+      skill_ids.emplace(w.skill, 0);
+      n += w.features.rows();
+    }
+  }
+  int next = 0;
+  for (auto& [s, id] : skill_ids) id = next++;
+
+  Eigen::MatrixXd h(n, d), y(n, m);
+  std::vector<int> skills;
+  skills.reserve(n);
+  int64_t row = 0;
+  for (const auto& ep : episodes)
+    for (const auto& w : ep.windows) {
+      h.middleRows(row, w.features.rows()) = w.features;
+      y.middleRows(row, w.labels.rows()) = w.labels;
+      for (int64_t i = 0; i < w.features.rows(); ++i) skills.push_back(skill_ids[w.skill]);
+      row += w.features.rows();
+    }
+
+  concept_layer::TrainOptions co;
+  co.lambda = options.lambda;
+  co.steps = options.steps;
+  co.batch_size = options.batch_size;
+  co.learning_rate = options.learning_rate;
+  co.seed = options.seed;
+  co.num_skills = static_cast<int>(skill_ids.size());
+  co.cancel = options.cancel;
+  if (options.on_progress) {
+    co.on_progress = [&](const concept_layer::TrainProgress& p) {
+      options.on_progress({"concept_layer", p.step, p.total_steps, p.loss});
+    };
+  }
+  ASSIGN_OR_RETURN(concept_layer::TrainResult trained, concept_layer::Train(h, y, skills, co));
+  if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
+
+  if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
+  ASSIGN_OR_RETURN(Eigen::MatrixXd c, trained.layer.ForwardBatch(h));
+  std::vector<std::vector<tree::SkillWindow>> concept_eps;
+  row = 0;
+  for (const auto& ep : episodes) {
+    std::vector<tree::SkillWindow> wins;
+    for (const auto& w : ep.windows) {
+      tree::SkillWindow sw;
+      sw.skill = w.skill;
+      for (int64_t i = 0; i < w.features.rows(); ++i) {
+        std::vector<double> v(m);
+        for (int k = 0; k < m; ++k) v[k] = c(row + i, k);
+        sw.frames.push_back(std::move(v));
+      }
+      row += w.features.rows();
+      wins.push_back(std::move(sw));
+    }
+    concept_eps.push_back(std::move(wins));
+  }
+  if (options.on_progress) options.on_progress({"tree", 0, 1, 0});
+  tree::TreeOptions to = options.tree;
+  to.random_state = options.seed;
+  ASSIGN_OR_RETURN(tree::TreeModel t, FitTreeOnConcepts(concept_eps, names, options.history, to));
+  if (options.on_progress) options.on_progress({"tree", 1, 1, 0});
+
+  v1::ModelFile mf;
+  mf.set_format_version(model::kModelFormatVersion);
+  auto* cs = mf.mutable_concept_set();
+  cs->set_task(task);
+  cs->set_version(1);
+  for (const auto& nm : names) cs->add_names(nm);
+  auto* enc = mf.mutable_encoder();
+  enc->set_id(encoder.id);
+  enc->set_version(encoder.version);
+  enc->set_dim(d);
+  enc->set_model_path(encoder.model_path);
+  enc->set_input_size(encoder.input_size);
+  enc->set_output_layer(encoder.output_layer);
+  ConceptLayerToProto(trained.layer, mf.mutable_concept_layer());
+  model::TreeToProto(t, mf.mutable_tree());
+  mf.set_history(options.history);
+  auto* tr = mf.mutable_training();
+  tr->set_skill_loss_weight(options.lambda);
+  tr->set_max_depth(to.max_depth);
+  tr->set_criterion(tree::CriterionName(to.criterion));
+  tr->set_class_weight(tree::ClassWeightName(to.class_weight));
+  tr->set_seed(options.seed);
+  tr->set_num_frames(n);
+  int64_t tree_rows = 0;
+  for (const auto& ep : concept_eps)
+    for (size_t i = 0; i < ep.size(); ++i)
+      tree_rows += options.history ? static_cast<int64_t>(ep[i].frames.size() * ep[i == 0 ? 0 : i - 1].frames.size())
+                                   : static_cast<int64_t>(ep[i].frames.size());
+  tr->set_num_tree_rows(tree_rows);
+  for (const auto& ep : episodes) tr->add_episode_ids(ep.episode_id);
+  tr->set_created_unix_s(std::time(nullptr));
+  tr->set_writer("concepttree 0.1.0");
+  (*tr->mutable_metrics())["train_bce"] = trained.final_full.bce;
+  (*tr->mutable_metrics())["train_ce"] = trained.final_full.ce;
+  RETURN_IF_ERROR(model::ValidateModelFile(mf));
+  return mf;
+}
+
+absl::StatusOr<ConceptTreePolicy> ConceptTreePolicy::Load(const v1::ModelFile& model) {
+  RETURN_IF_ERROR(model::ValidateModelFile(model));
+  ConceptTreePolicy p;
+  p.model_ = model;
+  ASSIGN_OR_RETURN(p.tree_, model::TreeFromProto(model.tree()));
+  p.history_ = model.history();
+  p.concept_names_.assign(model.concept_set().names().begin(), model.concept_set().names().end());
+  if (p.concept_names_.empty()) {
+    // A tree-only model: its inputs are the concepts.
+    const int m = p.history_ ? p.tree_.num_features() / 2 : p.tree_.num_features();
+    for (int i = p.tree_.num_features() - m; i < p.tree_.num_features(); ++i)
+      p.concept_names_.push_back(p.tree_.feature_names[i]);
+  }
+  if (model.has_concept_layer()) {
+    ASSIGN_OR_RETURN(auto layer, ConceptLayerFromProto(model.concept_layer()));
+    p.layer_ = std::move(layer);
+  }
+  return p;
+}
+
+absl::StatusOr<Eigen::VectorXd> ConceptTreePolicy::Concepts(const std::vector<float>& features) const {
+  if (!layer_) return absl::FailedPreconditionError("this model has no concept layer (a tree-only model)");
+  if (static_cast<int>(features.size()) != layer_->input_dim())
+    return absl::InvalidArgumentError(absl::StrCat("feature vector has ", features.size(),
+                                                   " values; the concept layer expects ", layer_->input_dim()));
+  Eigen::VectorXd h(features.size());
+  for (size_t i = 0; i < features.size(); ++i) h(i) = features[i];
+  return layer_->Forward(h);
+}
+
+absl::StatusOr<Eigen::MatrixXd> ConceptTreePolicy::ConceptsBatch(const Eigen::MatrixXd& features) const {
+  if (!layer_) return absl::FailedPreconditionError("this model has no concept layer (a tree-only model)");
+  return layer_->ForwardBatch(features);
+}
+
+PolicyDecision ConceptTreePolicy::DecideOnInput(const std::vector<double>& input) const {
+  PolicyDecision d;
+  d.input = input;
+  d.path = tree_.Path(input);
+  d.skill_index = d.path.predicted_class;
+  d.skill = tree_.classes[d.skill_index];
+  d.leaf_distribution = tree_.PredictProba(input);
+  const int m = static_cast<int>(concept_names_.size());
+  for (const auto& s : d.path.steps) {
+    const tree::ConceptRef ref = tree::ResolveFeature(s.feature, m, history_);
+    PolicyStep ps;
+    ps.step = s;
+    ps.is_history = ref.is_history;
+    ps.concept_name = ref.concept_index < m ? concept_names_[ref.concept_index] : s.feature_name;
+    d.steps.push_back(std::move(ps));
+  }
+  return d;
+}
+
+absl::StatusOr<PolicyDecision> ConceptTreePolicy::Decide(const Eigen::VectorXd& c, const Eigen::VectorXd* prev) const {
+  const int m = static_cast<int>(concept_names_.size());
+  if (c.size() != m)
+    return absl::InvalidArgumentError(absl::StrCat("concept vector has ", c.size(), " values; the model has ", m,
+                                                   " concepts"));
+  if (prev && prev->size() != m)
+    return absl::InvalidArgumentError(absl::StrCat("previous concept vector has ", prev->size(),
+                                                   " values; the model has ", m, " concepts"));
+  std::vector<double> cur(c.data(), c.data() + m);
+  std::vector<double> input;
+  if (history_) {
+    std::optional<std::vector<double>> p;
+    if (prev) p = std::vector<double>(prev->data(), prev->data() + m);
+    input = tree::HistoryInput(p, cur);
+  } else {
+    input = cur;
+  }
+  RETURN_IF_ERROR(tree_.CheckRow(input));
+  return DecideOnInput(input);
+}
+
+int ConceptTreePolicy::FeatureIndex(const std::string& name, bool history_copy) const {
+  const int m = static_cast<int>(concept_names_.size());
+  for (int k = 0; k < m; ++k) {
+    if (concept_names_[k] != name) continue;
+    if (!history_) return history_copy ? -1 : k;
+    return history_copy ? k : m + k;
+  }
+  return -1;
+}
+
+}  // namespace concepttree::pipeline
