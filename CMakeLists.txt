@@ -25,7 +25,10 @@ endif()
 
 add_compile_options(-Wall -Wextra
   # OpenCV 4.6 headers mix enums in arithmetic, which C++20 deprecates.
-  -Wno-deprecated-enum-enum-conversion)
+  -Wno-deprecated-enum-enum-conversion
+  # GCC 12 reports false -Wrestrict positives inside std::string's operator+ at -O2
+  # (GCC bug 105651); they would break -Werror builds on correct code.
+  -Wno-restrict)
 if(CT_WERROR)
   add_compile_options(-Werror)
 endif()
@@ -70,11 +73,18 @@ function(ct_add_test)
   add_executable(${T_NAME} ${T_SOURCES})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gmock GTest::gtest_main)
   set_target_properties(${T_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  # The environment travels through the emulator hook: gtest_discover_tests cannot pass a
+  # list-valued ENVIRONMENT property intact, and the emulator also covers discovery.
+  set_target_properties(${T_NAME} PROPERTIES CROSSCOMPILING_EMULATOR
+    "${CMAKE_COMMAND};-E;env;CT_SOURCE_DIR=${CMAKE_SOURCE_DIR};CT_BINARY_DIR=${CMAKE_BINARY_DIR};CT_PYTHON=${CT_REFERENCE_PYTHON};CT_SHARED_DIR=${CT_SHARED_DIR}")
+  set(_props LABELS "${T_LABELS}")
+  if(T_FIXTURES)
+    list(APPEND _props FIXTURES_REQUIRED "${T_FIXTURES}")
+  endif()
   gtest_discover_tests(${T_NAME}
     TEST_PREFIX "${T_NAME}."
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR}
-    PROPERTIES LABELS "${T_LABELS}" FIXTURES_REQUIRED "${T_FIXTURES}"
-               ENVIRONMENT "CT_SOURCE_DIR=${CMAKE_SOURCE_DIR};CT_BINARY_DIR=${CMAKE_BINARY_DIR};CT_PYTHON=${CT_REFERENCE_PYTHON};CT_SHARED_DIR=${CT_SHARED_DIR}"
+    PROPERTIES ${_props}
     DISCOVERY_TIMEOUT 60)
 endfunction()
 

@@ -1,0 +1,79 @@
+// Encoder backed by any ONNX image model, run with OpenCV's dnn module
+// (cv::dnn::readNetFromONNX, CPU backend).
+//
+// Preprocessing: the CV_8UC3 RGB image is resized to input_size x input_size
+// (INTER_AREA when shrinking, INTER_LINEAR when enlarging), scaled to [0, 1],
+// normalised per RGB channel with spec.mean / spec.stddev (ImageNet by
+// default) and laid out as an NCHW float blob in RGB channel order. The
+// feature is the output of spec.output_layer (or the network output), with
+// a 4-D output global-average-pooled or flattened, then optionally
+// L2-normalised.
+//
+// Usage:
+//   EncoderSpec spec;
+//   spec.kind = "onnx";
+//   spec.model_path = "models/resnet18_features.onnx";  // scripts/export_resnet18.py
+//   ASSIGN_OR_RETURN(std::unique_ptr<OnnxEncoder> enc, OnnxEncoder::Create(spec));
+//   ASSIGN_OR_RETURN(FeatureVector h, enc->Encode(rgb));  // enc->dim() == 512
+//
+//   // The int8 MobileNetV2 of shared/models: penultimate 1280-d features as
+//   // the float (dequantised) last feature map, pooled here:
+//   spec.model_path = "mobilenetv2-12-int8.onnx";
+//   spec.output_layer = "onnx_node!627_DequantizeLinear";  // 1x1280x7x7 float
+//   // or the int8 Reshape_103 (1x1280 int8 codes) with its scale:
+//   //   spec.output_layer = "onnx_node!Reshape_103";
+//   //   spec.int8_output_scale = 0.019110054f; spec.int8_output_zero_point = -128;
+//
+// Create fails with NotFound when the file is missing, InvalidArgument when
+// OpenCV cannot parse the model, when the output layer does not exist (the
+// message lists the last layer names) or when the options are inconsistent,
+// when the output is int8 without EncoderSpec::int8_output_scale,
+// and FailedPrecondition when a forward pass with a blank image fails
+// (shape / operator problems surface here rather than on the first frame).
+//
+// Thread-safety: Encode / EncodeBatch are safe to call concurrently; forward
+// passes are serialised on an internal mutex.
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "common/encoder/encoder.h"
+#include <opencv2/dnn.hpp>
+
+namespace concepttree::encoder {
+
+inline constexpr int kOnnxDefaultInputSize = 224;
+
+class OnnxEncoder final : public Encoder {
+ public:
+  static absl::StatusOr<std::unique_ptr<OnnxEncoder>> Create(const EncoderSpec& spec);
+
+  const std::string& id() const override { return id_; }
+  const std::string& version() const override { return version_; }
+  int dim() const override { return dim_; }
+  int input_size() const { return input_size_; }
+
+  absl::StatusOr<FeatureVector> Encode(const cv::Mat& rgb) const override;
+  absl::StatusOr<std::vector<FeatureVector>> EncodeBatch(
+      const std::vector<cv::Mat>& rgb_images) const override;
+
+ private:
+  OnnxEncoder() = default;
+
+  // Runs one forward pass over already validated images; appends results.
+  absl::Status ForwardChunk(const std::vector<cv::Mat>& images, size_t begin, size_t end,
+                            std::vector<FeatureVector>& out) const;
+
+  EncoderSpec spec_;
+  int input_size_ = kOnnxDefaultInputSize;
+  int dim_ = 0;
+  std::string id_;
+  std::string version_;
+  mutable std::mutex mutex_;
+  mutable cv::dnn::Net net_;  // guarded by mutex_
+};
+
+}  // namespace concepttree::encoder
