@@ -1,4 +1,5 @@
 #include "services/common/server.h"
+#include "services/common/rpc.h"
 
 #include <csignal>
 #include <chrono>
@@ -178,4 +179,11 @@ void SetDeadline(grpc::ClientContext* ctx, int ms) {
   ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
 }
 
+}  // namespace concepttree::services
+
+namespace concepttree::services {
+int64_t NowUnixNanos() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
 }  // namespace concepttree::services

@@ -1,0 +1,34 @@
+// Service configuration: a text-proto ServiceConfig file (--config) and flags on top.
+//
+//   ASSIGN_OR_RETURN(v1::ServiceConfig cfg, LoadServiceConfig(absl::GetFlag(FLAGS_config)));
+//   ServerOptions opt = ServerOptionsFrom(cfg, "store", "127.0.0.1:50054");
+//
+// Default ports: ingest 50051, concept 50052, policy 50053, store 50054, trainer 50055,
+// gateway 50056, all on 127.0.0.1.
+#pragma once
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "concepttree/v1/config.pb.h"
+#include "services/common/server.h"
+
+namespace concepttree::services {
+
+inline constexpr char kDefaultIngest[] = "127.0.0.1:50051";
+inline constexpr char kDefaultConcept[] = "127.0.0.1:50052";
+inline constexpr char kDefaultPolicy[] = "127.0.0.1:50053";
+inline constexpr char kDefaultStore[] = "127.0.0.1:50054";
+inline constexpr char kDefaultTrainer[] = "127.0.0.1:50055";
+inline constexpr char kDefaultGateway[] = "127.0.0.1:50056";
+
+// Empty path: an empty config (all defaults).
+absl::StatusOr<v1::ServiceConfig> LoadServiceConfig(const std::string& path);
+
+ServerOptions ServerOptionsFrom(const v1::ServiceConfig& cfg, const std::string& name,
+                                const std::string& default_listen);
+int ClientDeadlineMs(const v1::ServiceConfig& cfg);
+// A peer's address: the flag when non-empty, else the config, else the default.
+std::string PeerAddress(const std::string& flag, const std::string& configured, const std::string& fallback);
+
+}  // namespace concepttree::services

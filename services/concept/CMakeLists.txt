@@ -1,0 +1,4 @@
+add_library(ct_concept_core concept_core.cc concept_service.cc)
+target_link_libraries(ct_concept_core PUBLIC ct_pipeline ct_service_common ct_grpc)
+add_executable(concept_service main.cc)
+target_link_libraries(concept_service PRIVATE ct_concept_core)

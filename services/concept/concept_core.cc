@@ -1,0 +1,76 @@
+#include "services/concept/concept_core.h"
+
+#include "absl/strings/str_cat.h"
+#include "common/pipeline/frames.h"
+#include "common/util/status_macros.h"
+
+namespace concepttree::services {
+
+v1::ConceptVector ToConceptVector(const Eigen::VectorXd& c, const pipeline::ConceptTreePolicy& policy) {
+  v1::ConceptVector v;
+  for (int k = 0; k < c.size(); ++k) {
+    v.add_values(c(k));
+    v.add_names(policy.concept_names()[k]);
+  }
+  v.set_task(policy.model().concept_set().task());
+  v.set_concept_set_version(policy.model().concept_set().version());
+  return v;
+}
+
+absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Build(const v1::GetModelResponse& m) {
+  auto cm = std::make_shared<ConceptModel>();
+  cm->version = m.info().model_version();
+  cm->task = m.info().task();
+  ASSIGN_OR_RETURN(cm->policy, pipeline::ConceptTreePolicy::Load(m.model()));
+  if (!cm->policy.has_concept_layer())
+    return absl::FailedPreconditionError(
+        absl::StrCat("model ", cm->version, " has no concept layer; it cannot infer concepts from frames"));
+  ASSIGN_OR_RETURN(cm->encoder, pipeline::EncoderForModel(m.model().encoder()));
+  return std::shared_ptr<const ConceptModel>(std::move(cm));
+}
+
+absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Model(const std::string& task,
+                                                                        const std::string& version) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (version.empty()) {
+      auto it = active_.find(task);
+      if (it != active_.end()) return it->second;
+    } else {
+      auto it = by_version_.find(version);
+      if (it != by_version_.end()) return it->second;
+      for (const auto& [t, m] : active_)
+        if (m->version == version) return m;
+    }
+  }
+  if (version.empty()) return Reload(task);
+  ASSIGN_OR_RETURN(v1::GetModelResponse m, source_->Fetch(task, version));
+  ASSIGN_OR_RETURN(auto built, Build(m));
+  std::lock_guard<std::mutex> lock(mu_);
+  if (by_version_.size() >= 8) by_version_.erase(by_version_.begin());
+  by_version_[version] = built;
+  return built;
+}
+
+absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Reload(const std::string& task) {
+  if (task.empty()) return absl::InvalidArgumentError("task is empty");
+  ASSIGN_OR_RETURN(v1::GetModelResponse m, source_->Fetch(task, ""));
+  ASSIGN_OR_RETURN(auto built, Build(m));
+  std::lock_guard<std::mutex> lock(mu_);
+  active_[task] = built;  // in-flight requests keep their own shared_ptr
+  return built;
+}
+
+absl::StatusOr<InferResult> ConceptEngine::Infer(const v1::Frame& frame, const std::string& task,
+                                                 const std::string& version) {
+  ASSIGN_OR_RETURN(auto model, Model(task, version));
+  ASSIGN_OR_RETURN(pipeline::PreparedFrame f, pipeline::PrepareFrame(frame));
+  ASSIGN_OR_RETURN(encoder::FeatureVector h, model->encoder->Encode(f.image));
+  ASSIGN_OR_RETURN(Eigen::VectorXd c, model->policy.Concepts(h.values));
+  InferResult r;
+  r.concepts = ToConceptVector(c, model->policy);
+  r.model_version = model->version;
+  return r;
+}
+
+}  // namespace concepttree::services

@@ -1,0 +1,59 @@
+// The concept engine: the active model's encoder and concept layer per task, swapped
+// atomically when a new model is activated. Requests in flight keep the model they
+// started with (shared_ptr), so a switch never fails or drops one.
+//
+//   ConceptEngine engine(&model_source);
+//   ASSIGN_OR_RETURN(auto r, engine.Infer(frame, "heat-bread", /*version=*/""));
+//
+// Thread-safety: all methods are thread-safe.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "common/encoder/encoder.h"
+#include "common/pipeline/concept_tree.h"
+#include "concepttree/v1/common.pb.h"
+#include "services/common/model_source.h"
+
+namespace concepttree::services {
+
+struct ConceptModel {
+  std::string version;
+  std::string task;
+  std::unique_ptr<encoder::Encoder> encoder;
+  pipeline::ConceptTreePolicy policy;
+};
+
+struct InferResult {
+  v1::ConceptVector concepts;
+  std::string model_version;
+};
+
+class ConceptEngine {
+ public:
+  explicit ConceptEngine(ModelSource* source) : source_(source) {}
+
+  // version empty: the task's active model (loaded on first use).
+  absl::StatusOr<std::shared_ptr<const ConceptModel>> Model(const std::string& task, const std::string& version);
+  // Re-reads the task's active model from the source and swaps it in.
+  absl::StatusOr<std::shared_ptr<const ConceptModel>> Reload(const std::string& task);
+
+  absl::StatusOr<InferResult> Infer(const v1::Frame& frame, const std::string& task, const std::string& version);
+
+ private:
+  absl::StatusOr<std::shared_ptr<const ConceptModel>> Build(const v1::GetModelResponse& m);
+
+  ModelSource* source_;
+  std::mutex mu_;
+  std::map<std::string, std::shared_ptr<const ConceptModel>> active_;      // by task
+  std::map<std::string, std::shared_ptr<const ConceptModel>> by_version_;  // small cache
+};
+
+// c -> ConceptVector with names.
+v1::ConceptVector ToConceptVector(const Eigen::VectorXd& c, const pipeline::ConceptTreePolicy& policy);
+
+}  // namespace concepttree::services

@@ -1,0 +1,4 @@
+add_library(ct_policy_core policy_core.cc policy_service.cc)
+target_link_libraries(ct_policy_core PUBLIC ct_pipeline ct_service_common ct_grpc)
+add_executable(policy_service main.cc)
+target_link_libraries(policy_service PRIVATE ct_policy_core)

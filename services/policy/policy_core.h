@@ -1,0 +1,76 @@
+// The policy engine: the active tree per task, decisions with their paths, the
+// per-episode history c_{t-1}, explanation, intervention and diagnosis. No gRPC: the
+// peers (model source, concept inference, decision store) come in as a Backend.
+//
+//   PolicyEngine engine(backend);
+//   ASSIGN_OR_RETURN(v1::Decision d, engine.Predict(request));
+//
+// Thread-safety: all methods are thread-safe; models are swapped atomically and
+// in-flight requests keep theirs.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "common/pipeline/concept_tree.h"
+#include "concepttree/v1/common.pb.h"
+#include "concepttree/v1/policy.pb.h"
+#include "services/common/model_source.h"
+
+namespace concepttree::services {
+
+struct PolicyBackend {
+  ModelSource* models = nullptr;
+  // Concepts of a frame from the concept service, with the given model version.
+  std::function<absl::StatusOr<v1::ConceptVector>(const v1::Frame&, const std::string& task,
+                                                  const std::string& version)>
+      infer;
+  std::function<absl::Status(const v1::Decision&)> put_decision;
+  std::function<absl::StatusOr<v1::Decision>(const std::string& id)> get_decision;
+  std::function<absl::Status(const v1::Intervention&)> put_intervention;
+};
+
+struct PolicyModel {
+  std::string version;
+  std::string task;
+  pipeline::ConceptTreePolicy policy;
+};
+
+class PolicyEngine {
+ public:
+  explicit PolicyEngine(PolicyBackend backend) : backend_(std::move(backend)) {}
+
+  absl::StatusOr<std::shared_ptr<const PolicyModel>> Model(const std::string& task, const std::string& version);
+  absl::StatusOr<std::shared_ptr<const PolicyModel>> Reload(const std::string& task);
+
+  absl::StatusOr<v1::Decision> Predict(const v1::PredictRequest& req);
+  absl::StatusOr<v1::Decision> Explain(const std::string& decision_id);
+  absl::StatusOr<v1::Intervention> Intervene(const v1::InterveneRequest& req);
+  absl::StatusOr<v1::Diagnosis> Diagnose(const v1::DiagnoseRequest& req);
+  absl::StatusOr<v1::ExportResponse> Export(const v1::ExportRequest& req);
+  void ResetEpisode(const std::string& episode_id);
+
+ private:
+  absl::StatusOr<std::shared_ptr<const PolicyModel>> Build(const v1::GetModelResponse& m);
+  absl::StatusOr<std::vector<double>> DecisionInput(const PolicyModel& m, const v1::Decision& d) const;
+
+  PolicyBackend backend_;
+  std::mutex mu_;
+  std::map<std::string, std::shared_ptr<const PolicyModel>> active_;
+  std::map<std::string, std::shared_ptr<const PolicyModel>> by_version_;
+  struct EpisodeHistory {
+    std::string model_version;
+    Eigen::VectorXd previous;
+  };
+  std::map<std::string, EpisodeHistory> history_;
+};
+
+// Fills a Decision's path / skill / distribution from a pipeline decision.
+void FillDecision(const pipeline::PolicyDecision& pd, const pipeline::ConceptTreePolicy& p, v1::Decision* out);
+v1::DecisionPath ToPathProto(const pipeline::PolicyDecision& pd);
+
+}  // namespace concepttree::services
