@@ -12,6 +12,7 @@
 #include <string>
 
 #include <grpcpp/grpcpp.h>
+#include <grpcpp/support/sync_stream.h>
 
 #include "absl/status/statusor.h"
 #include "services/common/server.h"
@@ -31,7 +32,7 @@ absl::StatusOr<Resp> UnaryCall(const std::string& what, int deadline_ms,
 
 // Reads a server stream to the end; `on_item` may stop early by returning false.
 template <typename Item>
-absl::Status ReadStream(const std::string& what, grpc::ClientContext* ctx, grpc::ClientReader<Item>* reader,
+absl::Status ReadStream(const std::string& what, grpc::ClientContext* ctx, ::grpc::ClientReaderInterface<Item>* reader,
                         const std::function<bool(const Item&)>& on_item) {
   Item item;
   bool stopped = false;

@@ -1,0 +1,4 @@
+add_library(ct_trainer_core trainer_core.cc trainer_service.cc)
+target_link_libraries(ct_trainer_core PUBLIC ct_pipeline ct_metrics ct_service_common ct_grpc)
+add_executable(trainer_service main.cc)
+target_link_libraries(trainer_service PRIVATE ct_trainer_core)

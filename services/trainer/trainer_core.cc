@@ -1,0 +1,406 @@
+#include "services/trainer/trainer_core.h"
+
+#include <algorithm>
+#include <chrono>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "common/encoder/encoder.h"
+#include "common/metrics/episode_metrics.h"
+#include "common/pipeline/concept_tree.h"
+#include "common/pipeline/frames.h"
+#include "common/util/status_macros.h"
+#include "common/util/uuid.h"
+
+namespace concepttree::services {
+namespace {
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+bool Terminal(v1::JobState s) {
+  return s == v1::JOB_STATE_SUCCEEDED || s == v1::JOB_STATE_FAILED || s == v1::JOB_STATE_CANCELED;
+}
+
+// Frames of one episode with their features and labels, grouped by skill window.
+struct LoadedEpisode {
+  v1::Episode info;
+  std::vector<v1::Frame> frames;
+};
+
+}  // namespace
+
+TrainerEngine::TrainerEngine(TrainerBackend backend) : backend_(std::move(backend)) {
+  worker_ = std::thread([this] { Worker(); });
+}
+
+TrainerEngine::~TrainerEngine() { Stop(); }
+
+void TrainerEngine::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stop_) return;
+    stop_ = true;
+    for (auto& [id, j] : jobs_) j->cancel = true;
+  }
+  cv_.notify_all();
+  if (worker_.joinable()) worker_.join();
+}
+
+absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequest& in) {
+  if (in.task().empty()) return absl::InvalidArgumentError("task is required");
+  v1::StartTrainingRequest req = in;
+  if (req.skill_loss_weight() < 0) return absl::InvalidArgumentError("skill_loss_weight must be >= 0");
+  if (req.skill_loss_weight() == 0 && in.skill_loss_weight() == 0)
+    req.set_skill_loss_weight(req.task() == "coffee" ? 0.5 : 0.1);  // the paper's lambda per task
+  if (req.max_depth() < 0) return absl::InvalidArgumentError("max_depth must be >= 0");
+  if (req.max_depth() == 0) req.set_max_depth(7);
+  if (req.encoder().empty()) req.set_encoder("classic");
+  if (req.encoder() != "classic" && req.encoder() != "onnx")
+    return absl::InvalidArgumentError(absl::StrCat("unknown encoder '", req.encoder(), "' (classic or onnx)"));
+  if (req.encoder() == "onnx" && req.onnx_model_path().empty())
+    return absl::InvalidArgumentError("encoder onnx needs onnx_model_path");
+  if (req.steps() < 0) return absl::InvalidArgumentError("steps must be >= 0");
+  if (req.steps() == 0) req.set_steps(1000);
+  if (req.annotator().empty()) req.set_annotator("sim-vlm");
+  if (req.validation_fraction() < 0 || req.validation_fraction() >= 1)
+    return absl::InvalidArgumentError("validation_fraction must be in [0, 1)");
+  auto job = std::make_shared<Job>();
+  job->state.set_job_id(util::NewUuid());
+  job->state.set_state(v1::JOB_STATE_QUEUED);
+  job->state.set_stage("queued");
+  *job->state.mutable_request() = req;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stop_) return absl::UnavailableError("trainer is shutting down");
+    jobs_[job->state.job_id()] = job;
+    queue_.push_back(job);
+  }
+  cv_.notify_all();
+  return job->state;
+}
+
+absl::StatusOr<v1::TrainingJob> TrainerEngine::Get(const std::string& id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no training job '", id, "'"));
+  return it->second->state;
+}
+
+absl::StatusOr<v1::TrainingJob> TrainerEngine::Cancel(const std::string& id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no training job '", id, "'"));
+  auto& j = it->second;
+  if (Terminal(j->state.state()))
+    return absl::FailedPreconditionError(absl::StrCat("job '", id, "' already ended (", v1::JobState_Name(j->state.state()), ")"));
+  j->cancel = true;
+  if (j->state.state() == v1::JOB_STATE_QUEUED) {
+    j->state.set_state(v1::JOB_STATE_CANCELED);
+    j->state.set_stage("canceled");
+    ++j->version;
+    queue_.erase(std::remove(queue_.begin(), queue_.end(), j), queue_.end());
+    cv_.notify_all();
+  }
+  return j->state;
+}
+
+absl::Status TrainerEngine::Watch(const std::string& id, const std::function<bool(const v1::TrainingJob&)>& on_update,
+                                  const std::function<bool()>& is_cancelled) {
+  std::shared_ptr<Job> job;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = jobs_.find(id);
+    if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no training job '", id, "'"));
+    job = it->second;
+  }
+  int64_t seen = -1;
+  while (true) {
+    v1::TrainingJob snapshot;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait_for(lock, std::chrono::milliseconds(200), [&] { return job->version != seen || stop_; });
+      if (job->version == seen) {
+        if (stop_) return absl::UnavailableError("trainer is shutting down");
+        if (is_cancelled && is_cancelled()) return absl::CancelledError("watcher left");
+        continue;
+      }
+      seen = job->version;
+      snapshot = job->state;
+    }
+    if (!on_update(snapshot)) return absl::OkStatus();
+    if (Terminal(snapshot.state())) return absl::OkStatus();
+    if (is_cancelled && is_cancelled()) return absl::CancelledError("watcher left");
+  }
+}
+
+void TrainerEngine::Update(Job* job, const std::function<void(v1::TrainingJob*)>& fn) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    fn(&job->state);
+    ++job->version;
+  }
+  cv_.notify_all();
+}
+
+void TrainerEngine::Worker() {
+  while (true) {
+    std::shared_ptr<Job> job;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (stop_) return;
+      job = queue_.front();
+      queue_.pop_front();
+    }
+    Update(job.get(), [](v1::TrainingJob* s) {
+      s->set_state(v1::JOB_STATE_RUNNING);
+      s->set_stage("loading");
+    });
+    const absl::Status st = Run(job.get());
+    Update(job.get(), [&](v1::TrainingJob* s) {
+      if (st.ok()) {
+        s->set_state(v1::JOB_STATE_SUCCEEDED);
+        s->set_stage("done");
+      } else if (st.code() == absl::StatusCode::kCancelled || job->cancel) {
+        s->set_state(v1::JOB_STATE_CANCELED);
+        s->set_stage("canceled");
+      } else {
+        s->set_state(v1::JOB_STATE_FAILED);
+        s->set_stage("failed");
+        s->set_error(std::string(st.message()));
+      }
+      s->set_eta_s(0);
+    });
+  }
+}
+
+absl::Status TrainerEngine::Run(Job* job) {
+  const v1::StartTrainingRequest req = job->state.request();
+  auto check_cancel = [&]() -> absl::Status {
+    return job->cancel ? absl::CancelledError("training job canceled") : absl::OkStatus();
+  };
+  auto stage = [&](const std::string& name, int64_t total) {
+    job->stage_start = Now();
+    Update(job, [&](v1::TrainingJob* s) {
+      s->set_stage(name);
+      s->set_step(0);
+      s->set_total_steps(total);
+    });
+  };
+
+  // Loading: episodes, concept set, frames and labels.
+  ASSIGN_OR_RETURN(v1::ConceptSet cs, backend_.get_concept_set(req.task()));
+  std::vector<std::string> names;
+  for (const auto& c : cs.concepts()) names.push_back(c.name());
+  if (names.empty()) return absl::FailedPreconditionError(absl::StrCat("task '", req.task(), "' has an empty concept set"));
+  std::vector<v1::Episode> episodes;
+  if (req.episode_ids_size() > 0) {
+    for (const auto& id : req.episode_ids()) {
+      ASSIGN_OR_RETURN(v1::Episode e, backend_.get_episode(id));
+      if (e.task() != req.task())
+        return absl::InvalidArgumentError(absl::StrCat("episode '", id, "' belongs to task '", e.task(), "', not '",
+                                                       req.task(), "'"));
+      episodes.push_back(std::move(e));
+    }
+  } else {
+    ASSIGN_OR_RETURN(episodes, backend_.list_episodes(req.task(), "train"));
+  }
+  if (episodes.empty())
+    return absl::FailedPreconditionError(absl::StrCat("no training episodes of task '", req.task(), "' in the store"));
+  stage("loading", static_cast<int64_t>(episodes.size()));
+  std::vector<LoadedEpisode> loaded;
+  std::map<int64_t, std::vector<double>> labels;  // frame id -> M labels
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    RETURN_IF_ERROR(check_cancel());
+    LoadedEpisode le;
+    le.info = episodes[i];
+    ASSIGN_OR_RETURN(le.frames, backend_.list_frames(episodes[i].episode_id()));
+    ASSIGN_OR_RETURN(std::vector<v1::Label> ls, backend_.list_labels(episodes[i].episode_id(), req.annotator()));
+    std::map<std::string, int> idx;
+    for (size_t k = 0; k < names.size(); ++k) idx[names[k]] = static_cast<int>(k);
+    for (const auto& l : ls) {
+      auto it = idx.find(l.concept_name());
+      if (it == idx.end()) continue;
+      auto& v = labels[l.frame_id()];
+      if (v.empty()) v.assign(names.size(), -1);
+      v[it->second] = l.value();
+    }
+    loaded.push_back(std::move(le));
+    Update(job, [&](v1::TrainingJob* s) { s->set_step(static_cast<int64_t>(i + 1)); });
+  }
+
+  // Encoding, with the store's feature cache.
+  encoder::EncoderSpec spec;
+  spec.kind = req.encoder();
+  spec.model_path = req.onnx_model_path();
+  ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(spec));
+  int64_t total_frames = 0;
+  for (const auto& le : loaded) total_frames += static_cast<int64_t>(le.frames.size());
+  stage("encoding", total_frames);
+  std::map<int64_t, std::vector<float>> features;
+  int64_t cached = 0, encoded = 0, done = 0;
+  for (const auto& le : loaded) {
+    RETURN_IF_ERROR(check_cancel());
+    v1::GetFeaturesRequest gq;
+    gq.set_encoder_id(enc->id());
+    gq.set_encoder_version(enc->version());
+    for (const auto& f : le.frames) gq.add_frame_ids(f.frame_id());
+    ASSIGN_OR_RETURN(v1::GetFeaturesResponse got, backend_.get_features(gq));
+    for (const auto& ff : got.features()) {
+      features[ff.frame_id()] = std::vector<float>(ff.values().begin(), ff.values().end());
+      ++cached;
+    }
+    v1::PutFeaturesRequest pq;
+    pq.set_encoder_id(enc->id());
+    pq.set_encoder_version(enc->version());
+    for (const auto& f : le.frames) {
+      if (features.count(f.frame_id())) continue;
+      RETURN_IF_ERROR(check_cancel());
+      ASSIGN_OR_RETURN(pipeline::PreparedFrame pf, pipeline::PrepareFrame(f));
+      ASSIGN_OR_RETURN(encoder::FeatureVector h, enc->Encode(pf.image));
+      auto* ff = pq.add_features();
+      ff->set_frame_id(f.frame_id());
+      ff->mutable_values()->Add(h.values.begin(), h.values.end());
+      features[f.frame_id()] = std::move(h.values);
+      ++encoded;
+    }
+    if (pq.features_size() > 0) RETURN_IF_ERROR(backend_.put_features(pq));
+    done += static_cast<int64_t>(le.frames.size());
+    const double el = Now() - job->stage_start;
+    Update(job, [&](v1::TrainingJob* s) {
+      s->set_step(done);
+      s->set_cached_features(cached);
+      s->set_encoded_features(encoded);
+      s->set_eta_s(done > 0 ? el / done * (total_frames - done) : 0);
+    });
+  }
+
+  // Episodes -> windows of features and labels; split off validation episodes.
+  auto to_data = [&](const LoadedEpisode& le) -> absl::StatusOr<pipeline::EpisodeData> {
+    pipeline::EpisodeData ed;
+    ed.episode_id = le.info.episode_id();
+    std::map<int, std::vector<const v1::Frame*>> by_step;
+    for (const auto& f : le.frames) by_step[f.step()].push_back(&f);
+    for (auto& [step, frames] : by_step) {
+      if (step < 0 || step >= le.info.steps_size())
+        return absl::DataLossError(absl::StrCat("episode '", ed.episode_id, "': frame of step ", step,
+                                                " but the episode has ", le.info.steps_size(), " steps"));
+      std::sort(frames.begin(), frames.end(),
+                [](const v1::Frame* a, const v1::Frame* b) { return a->window_index() < b->window_index(); });
+      pipeline::WindowData w;
+      w.skill = le.info.steps(step).skill();
+      const int d = enc->dim();
+      w.features.resize(static_cast<int64_t>(frames.size()), d);
+      w.labels.resize(static_cast<int64_t>(frames.size()), static_cast<int64_t>(names.size()));
+      for (size_t i = 0; i < frames.size(); ++i) {
+        const auto& h = features[frames[i]->frame_id()];
+        for (int j = 0; j < d; ++j) w.features(static_cast<int64_t>(i), j) = h[j];
+        auto lit = labels.find(frames[i]->frame_id());
+        if (lit == labels.end())
+          return absl::FailedPreconditionError(absl::StrCat("frame ", frames[i]->frame_id(), " of episode '",
+                                                            ed.episode_id, "' has no labels from annotator '",
+                                                            req.annotator(), "'"));
+        for (size_t k = 0; k < names.size(); ++k) {
+          if (lit->second[k] < 0)
+            return absl::FailedPreconditionError(absl::StrCat("frame ", frames[i]->frame_id(), " has no label for '",
+                                                              names[k], "'"));
+          w.labels(static_cast<int64_t>(i), static_cast<int64_t>(k)) = lit->second[k];
+        }
+      }
+      ed.windows.push_back(std::move(w));
+    }
+    return ed;
+  };
+  std::vector<pipeline::EpisodeData> train, val;
+  size_t n_val = 0;
+  if (loaded.size() > 1 && req.validation_fraction() > 0)
+    n_val = std::max<size_t>(1, static_cast<size_t>(req.validation_fraction() * static_cast<double>(loaded.size())));
+  for (size_t i = 0; i < loaded.size(); ++i) {
+    ASSIGN_OR_RETURN(pipeline::EpisodeData ed, to_data(loaded[i]));
+    (i + n_val >= loaded.size() ? val : train).push_back(std::move(ed));
+  }
+
+  // Concept layer + tree.
+  stage("concept_layer", req.steps());
+  pipeline::TrainOptions opt;
+  opt.lambda = req.skill_loss_weight();
+  opt.steps = req.steps();
+  opt.history = req.history();
+  opt.tree.max_depth = req.max_depth();
+  opt.seed = req.seed();
+  opt.cancel = &job->cancel;
+  opt.on_progress = [&](const pipeline::TrainStage& ts) {
+    if (ts.stage == "concept_layer") {
+      const double el = Now() - job->stage_start;
+      Update(job, [&](v1::TrainingJob* s) {
+        s->set_step(ts.step);
+        s->set_loss(ts.loss);
+        s->set_eta_s(ts.step > 0 ? el / ts.step * (ts.total_steps - ts.step) : 0);
+      });
+    } else if (ts.stage == "tree" && ts.step == 0) {
+      stage("tree", 1);
+    }
+  };
+  pipeline::EncoderDescription ed;
+  ed.id = enc->id();
+  ed.version = enc->version();
+  ed.dim = enc->dim();
+  ed.model_path = req.onnx_model_path();
+  ASSIGN_OR_RETURN(v1::ModelFile mf, pipeline::TrainConceptTree(train, names, req.task(), ed, opt));
+  mf.mutable_concept_set()->set_version(cs.version());
+  RETURN_IF_ERROR(check_cancel());
+
+  // Validation on the held-out episodes' decision frames (paper protocol: the expected
+  // skill is executed after an error, so each step is judged on its own frame).
+  stage("validating", static_cast<int64_t>(val.size()));
+  std::map<std::string, double> metrics;
+  if (!val.empty()) {
+    ASSIGN_OR_RETURN(pipeline::ConceptTreePolicy pol, pipeline::ConceptTreePolicy::Load(mf));
+    std::vector<double> crs;
+    int64_t correct = 0, total = 0;
+    for (const auto& e : val) {
+      std::vector<int> pred, exp;
+      Eigen::VectorXd prev;
+      for (size_t t = 0; t < e.windows.size(); ++t) {
+        std::vector<float> h(e.windows[t].features.cols());
+        for (int j = 0; j < e.windows[t].features.cols(); ++j) h[j] = static_cast<float>(e.windows[t].features(0, j));
+        ASSIGN_OR_RETURN(Eigen::VectorXd c, pol.Concepts(h));
+        ASSIGN_OR_RETURN(pipeline::PolicyDecision d, pol.Decide(c, t == 0 ? nullptr : &prev));
+        pred.push_back(d.skill_index);
+        exp.push_back(pol.tree().ClassIndex(e.windows[t].skill));  // -1: a skill the tree never saw
+        correct += d.skill == e.windows[t].skill;
+        ++total;
+        prev = c;
+      }
+      ASSIGN_OR_RETURN(double cr, metrics::CompletionRate(pred, exp));
+      crs.push_back(cr);
+    }
+    double mean = 0;
+    for (double v : crs) mean += v;
+    metrics["val_completion_rate"] = mean / static_cast<double>(crs.size());
+    metrics["val_step_accuracy"] = static_cast<double>(correct) / static_cast<double>(total);
+    metrics["val_episodes"] = static_cast<double>(val.size());
+  }
+  metrics["train_episodes"] = static_cast<double>(train.size());
+  metrics["tree_nodes"] = mf.tree().feature_size();
+  for (const auto& [k, v] : metrics) (*mf.mutable_training()->mutable_metrics())[k] = v;
+
+  stage("registering", 1);
+  v1::PutModelRequest pm;
+  pm.mutable_info()->set_task(req.task());
+  pm.mutable_info()->set_job_id(job->state.job_id());
+  for (const auto& [k, v] : metrics) (*pm.mutable_info()->mutable_metrics())[k] = v;
+  *pm.mutable_model() = mf;
+  pm.set_activate(false);
+  ASSIGN_OR_RETURN(v1::ModelInfo info, backend_.put_model(pm));
+  if (req.activate()) RETURN_IF_ERROR(backend_.activate(info.model_version()).status());
+  Update(job, [&](v1::TrainingJob* s) {
+    s->set_model_version(info.model_version());
+    for (const auto& [k, v] : metrics) (*s->mutable_metrics())[k] = v;
+  });
+  return absl::OkStatus();
+}
+
+}  // namespace concepttree::services

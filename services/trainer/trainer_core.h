@@ -1,0 +1,82 @@
+// Training jobs: load episodes, frames and labels from the store, encode frames once per
+// encoder version (feature cache in the store), train the concept layer and the tree,
+// validate on held-out episodes, register the model. One job runs at a time; others wait.
+// No gRPC: the store and the model switch reach it through TrainerBackend.
+//
+//   TrainerEngine engine(backend);
+//   ASSIGN_OR_RETURN(v1::TrainingJob job, engine.Start(request));
+//   engine.Watch(job.job_id(), [](const v1::TrainingJob& j) { ...; return true; });
+//
+// Thread-safety: all methods are thread-safe.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "concepttree/v1/store.pb.h"
+#include "concepttree/v1/trainer.pb.h"
+
+namespace concepttree::services {
+
+struct TrainerBackend {
+  std::function<absl::StatusOr<std::vector<v1::Episode>>(const std::string& task, const std::string& split)>
+      list_episodes;
+  std::function<absl::StatusOr<v1::Episode>(const std::string& id)> get_episode;
+  std::function<absl::StatusOr<std::vector<v1::Frame>>(const std::string& episode_id)> list_frames;  // with images
+  std::function<absl::StatusOr<std::vector<v1::Label>>(const std::string& episode_id, const std::string& annotator)>
+      list_labels;
+  std::function<absl::StatusOr<v1::ConceptSet>(const std::string& task)> get_concept_set;
+  std::function<absl::StatusOr<v1::GetFeaturesResponse>(const v1::GetFeaturesRequest&)> get_features;
+  std::function<absl::Status(const v1::PutFeaturesRequest&)> put_features;
+  std::function<absl::StatusOr<v1::ModelInfo>(const v1::PutModelRequest&)> put_model;
+  // store.ActivateModel, then tell the concept and policy services to reload.
+  std::function<absl::StatusOr<v1::ModelInfo>(const std::string& version)> activate;
+  std::function<absl::StatusOr<std::vector<v1::ModelInfo>>(const std::string& task)> list_models;
+};
+
+class TrainerEngine {
+ public:
+  explicit TrainerEngine(TrainerBackend backend);
+  ~TrainerEngine();
+
+  absl::StatusOr<v1::TrainingJob> Start(const v1::StartTrainingRequest& req);
+  absl::StatusOr<v1::TrainingJob> Get(const std::string& job_id);
+  absl::StatusOr<v1::TrainingJob> Cancel(const std::string& job_id);
+  // Calls on_update with every change until the job ends (or on_update returns false,
+  // or `is_cancelled` says the watcher left).
+  absl::Status Watch(const std::string& job_id, const std::function<bool(const v1::TrainingJob&)>& on_update,
+                     const std::function<bool()>& is_cancelled);
+  absl::StatusOr<v1::ModelInfo> Activate(const std::string& version) { return backend_.activate(version); }
+  absl::StatusOr<std::vector<v1::ModelInfo>> ListModels(const std::string& task) { return backend_.list_models(task); }
+  void Stop();
+
+ private:
+  struct Job {
+    v1::TrainingJob state;
+    std::atomic<bool> cancel{false};
+    int64_t version = 0;  // bumps on every update
+    double stage_start = 0;
+  };
+  void Worker();
+  absl::Status Run(Job* job);
+  void Update(Job* job, const std::function<void(v1::TrainingJob*)>& fn);
+
+  TrainerBackend backend_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<std::string, std::shared_ptr<Job>> jobs_;
+  std::deque<std::shared_ptr<Job>> queue_;
+  bool stop_ = false;
+  std::thread worker_;
+};
+
+}  // namespace concepttree::services
