@@ -1,0 +1,4 @@
+add_library(ct_ingest_core ingest_core.cc ingest_service.cc)
+target_link_libraries(ct_ingest_core PUBLIC ct_pipeline ct_image ct_service_common ct_grpc)
+add_executable(ingest_service main.cc)
+target_link_libraries(ingest_service PRIVATE ct_ingest_core)

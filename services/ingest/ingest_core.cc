@@ -1,0 +1,168 @@
+#include "services/ingest/ingest_core.h"
+
+#include "absl/strings/str_cat.h"
+#include "common/image/image.h"
+#include "common/pipeline/frames.h"
+#include "common/util/status_macros.h"
+
+namespace concepttree::services {
+namespace {
+
+void SetNow(google::protobuf::Timestamp* ts) {
+  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                      std::chrono::system_clock::now().time_since_epoch())
+                      .count();
+  ts->set_seconds(ns / 1000000000);
+  ts->set_nanos(static_cast<int32_t>(ns % 1000000000));
+}
+
+}  // namespace
+
+IngestEngine::IngestEngine(IngestOptions options, PersistFn persist)
+    : options_(options), persist_(std::move(persist)) {
+  writer_ = std::thread([this] { Writer(); });
+}
+
+IngestEngine::~IngestEngine() { Stop(); }
+
+void IngestEngine::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stop_) return;
+    stop_ = true;
+  }
+  cv_.notify_all();
+  space_cv_.notify_all();
+  if (writer_.joinable()) writer_.join();
+}
+
+IngestEngine::StreamState& IngestEngine::State(const std::string& robot, const std::string& camera) {
+  auto& s = streams_[{robot, camera}];
+  s.stats.set_robot_id(robot);
+  s.stats.set_camera_id(camera);
+  return s;
+}
+
+absl::Status IngestEngine::Accept(const v1::Frame& in) {
+  const std::string camera = in.camera_id().empty() ? "side" : in.camera_id();
+  if (in.robot_id().empty()) return absl::InvalidArgumentError("frame has no robot_id");
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto& st = State(in.robot_id(), camera);
+    st.stats.set_received(st.stats.received() + 1);
+    st.stats.set_open(true);
+  }
+  auto prepared = pipeline::PrepareFrame(in);
+  if (!prepared.ok()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto& st = State(in.robot_id(), camera);
+    st.stats.set_invalid(st.stats.invalid() + 1);
+    st.stats.set_dropped(st.stats.dropped() + 1);
+    return absl::InvalidArgumentError(absl::StrCat("frame ", in.sequence(), " of ", in.robot_id(), "/", camera, ": ",
+                                                   prepared.status().message()));
+  }
+  auto png = image::EncodeImage(prepared->image);
+  if (!png.ok()) return png.status();
+  v1::Frame f = in;
+  f.set_camera_id(camera);
+  f.set_image(std::move(*png));
+  f.set_encoding(v1::IMAGE_ENCODING_PNG);
+  f.set_width(prepared->image.cols);
+  f.set_height(prepared->image.rows);
+  f.mutable_crop()->set_x(prepared->crop.x);
+  f.mutable_crop()->set_y(prepared->crop.y);
+  f.mutable_crop()->set_side(prepared->crop.side);
+  f.mutable_crop()->set_output_size(prepared->image.cols);
+  SetNow(f.mutable_receive_time());
+  const auto now = std::chrono::steady_clock::now();
+
+  std::unique_lock<std::mutex> lock(mu_);
+  auto& st = State(f.robot_id(), camera);
+  if (!st.has_latest || f.sequence() >= st.latest.sequence()) {
+    st.latest = f;
+    st.latest_at = now;
+    st.has_latest = true;
+  }
+  if (!options_.persist) return absl::OkStatus();
+  // Back-pressure: wait a little for the writer, then drop the oldest queued frame.
+  if (static_cast<int>(queue_.size()) >= options_.queue_depth) {
+    space_cv_.wait_for(lock, std::chrono::milliseconds(options_.backpressure_wait_ms),
+                       [&] { return stop_ || static_cast<int>(queue_.size()) < options_.queue_depth; });
+    if (static_cast<int>(queue_.size()) >= options_.queue_depth) {
+      const Queued& old = queue_.front();
+      auto& ost = State(old.frame.robot_id(), old.frame.camera_id());
+      ost.stats.set_dropped(ost.stats.dropped() + 1);
+      queue_.pop_front();
+    }
+  }
+  queue_.push_back({std::move(f), now});
+  lock.unlock();
+  cv_.notify_one();
+  return absl::OkStatus();
+}
+
+void IngestEngine::Writer() {
+  while (true) {
+    Queued q;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stop_ with nothing left to write
+      q = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    space_cv_.notify_all();
+    auto stored = persist_(q.frame);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - q.received).count();
+    std::lock_guard<std::mutex> lock(mu_);
+    auto& st = State(q.frame.robot_id(), q.frame.camera_id());
+    if (stored.ok()) {
+      st.stats.set_stored(st.stats.stored() + 1);
+      st.latency_sum_ms += ms;
+      st.stats.set_mean_latency_ms(st.latency_sum_ms / static_cast<double>(st.stats.stored()));
+      st.stats.set_max_latency_ms(std::max(st.stats.max_latency_ms(), ms));
+      if (st.has_latest && st.latest.sequence() == stored->sequence()) st.latest.set_frame_id(stored->frame_id());
+    } else {
+      st.stats.set_dropped(st.stats.dropped() + 1);
+    }
+  }
+}
+
+void IngestEngine::CloseStream(const std::string& robot, const std::string& camera) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = streams_.find({robot, camera.empty() ? "side" : camera});
+  if (it != streams_.end()) it->second.stats.set_open(false);
+}
+
+absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const std::string& camera_in,
+                                               int64_t max_age_ms, int64_t min_sequence) {
+  const std::string camera = camera_in.empty() ? "side" : camera_in;
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = streams_.find({robot, camera});
+  if (it == streams_.end() || !it->second.has_latest)
+    return absl::NotFoundError(absl::StrCat("no frame received yet from ", robot, "/", camera));
+  const auto& s = it->second;
+  const auto age = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - s.latest_at);
+  if (max_age_ms > 0 && age.count() > max_age_ms)
+    return absl::FailedPreconditionError(absl::StrCat("latest frame of ", robot, "/", camera, " is ", age.count(),
+                                                      " ms old (limit ", max_age_ms, " ms); is the camera streaming?"));
+  if (min_sequence > 0 && s.latest.sequence() < min_sequence)
+    return absl::UnavailableError(absl::StrCat("latest frame of ", robot, "/", camera, " has sequence ",
+                                               s.latest.sequence(), ", waiting for ", min_sequence));
+  return s.latest;
+}
+
+v1::StreamStats IngestEngine::Stats(const std::string& robot, const std::string& camera) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return State(robot, camera.empty() ? "side" : camera).stats;
+}
+
+std::vector<v1::StreamStats> IngestEngine::AllStats() {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<v1::StreamStats> out;
+  for (const auto& [k, s] : streams_) out.push_back(s.stats);
+  return out;
+}
+
+}  // namespace concepttree::services

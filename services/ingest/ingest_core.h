@@ -1,0 +1,77 @@
+// Frame ingest: validation, paper preprocessing (center crop + 256x256), the latest
+// frame per robot and camera, and persistence through a bounded queue drained by a
+// writer thread. When the store lags and the queue is full, the stream reader waits up
+// to `backpressure_wait_ms` (gRPC flow control then slows the camera), then drops the
+// oldest queued frame and counts it — the latest frame for decisions is never stale.
+//
+//   IngestEngine engine({.queue_depth = 64}, persist_fn);
+//   engine.Accept(stream_key, frame);     // from the stream handler
+//   ASSIGN_OR_RETURN(v1::Frame f, engine.Latest("panda-1", "side", 0));
+//
+// Thread-safety: all methods are thread-safe.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "absl/status/statusor.h"
+#include "concepttree/v1/ingest.pb.h"
+
+namespace concepttree::services {
+
+struct IngestOptions {
+  int queue_depth = 64;
+  int backpressure_wait_ms = 200;
+  bool persist = true;
+};
+
+class IngestEngine {
+ public:
+  using PersistFn = std::function<absl::StatusOr<v1::Frame>(const v1::Frame&)>;
+  IngestEngine(IngestOptions options, PersistFn persist);
+  ~IngestEngine();
+
+  // Validates and preprocesses one frame of a stream; InvalidArgument for a bad frame
+  // (the stream goes on; the frame counts as invalid).
+  absl::Status Accept(const v1::Frame& frame);
+  void CloseStream(const std::string& robot, const std::string& camera);
+
+  absl::StatusOr<v1::Frame> Latest(const std::string& robot, const std::string& camera, int64_t max_age_ms,
+                                   int64_t min_sequence);
+  v1::StreamStats Stats(const std::string& robot, const std::string& camera);
+  std::vector<v1::StreamStats> AllStats();
+  void Stop();
+
+ private:
+  struct Queued {
+    v1::Frame frame;
+    std::chrono::steady_clock::time_point received;
+  };
+  struct StreamState {
+    v1::StreamStats stats;
+    v1::Frame latest;
+    std::chrono::steady_clock::time_point latest_at;
+    bool has_latest = false;
+    double latency_sum_ms = 0;
+  };
+  void Writer();
+  StreamState& State(const std::string& robot, const std::string& camera);
+
+  IngestOptions options_;
+  PersistFn persist_;
+  std::mutex mu_;
+  std::condition_variable cv_;       // queue not empty / stop
+  std::condition_variable space_cv_; // queue has space
+  std::deque<Queued> queue_;
+  std::map<std::pair<std::string, std::string>, StreamState> streams_;
+  bool stop_ = false;
+  std::thread writer_;
+};
+
+}  // namespace concepttree::services
