@@ -1,9 +1,9 @@
-# ctree: each <group>_commands.cc registers its command group (see command.h); a group's
-# library dependencies are listed in CT_CTREE_LIBS by the folder that owns them.
+# ctree: each <group>_commands.cc registers its command group (see command.h).
 file(GLOB CT_CTREE_COMMAND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_commands.cc)
-add_executable(ctree main.cc args.cc ${CT_CTREE_COMMAND_SOURCES})
-target_link_libraries(ctree PRIVATE ct_model ct_tree ct_util absl::strings absl::str_format nlohmann_json::nlohmann_json)
-foreach(lib ct_sim ct_experiment ct_image ct_encoder ct_concept ct_linear ct_metrics ct_store ct_client)
+add_executable(ctree main.cc args.cc client.cc ${CT_CTREE_COMMAND_SOURCES})
+target_link_libraries(ctree PRIVATE ct_model ct_tree ct_util ct_service_common ct_grpc
+  absl::strings absl::str_format nlohmann_json::nlohmann_json)
+foreach(lib ct_sim ct_experiment ct_image ct_encoder ct_concept ct_linear ct_metrics ct_pipeline)
   if(TARGET ${lib})
     target_link_libraries(ctree PRIVATE ${lib})
   endif()

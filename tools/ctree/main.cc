@@ -44,6 +44,19 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "ctree: unknown command group '%s' (see ctree --help)\n", group.c_str());
     return 2;
   }
+  // Single-word commands ("ctree train --task T", "ctree explain ID").
+  for (const auto& c : cmds) {
+    if (c.group != group || !c.name.empty()) continue;
+    Args args(argc, argv, 2, c.boolean_flags);
+    if (args.help()) {
+      std::fputs(c.usage.c_str(), stdout);
+      return 0;
+    }
+    const absl::Status s = c.run(args);
+    if (s.ok()) return 0;
+    std::fprintf(stderr, "ctree %s: error: %s\n", group.c_str(), std::string(s.message()).c_str());
+    return 1;
+  }
   if (argc < 3 || std::string(argv[2]) == "--help" || std::string(argv[2]) == "-h") {
     PrintOverview(cmds, group);
     return argc < 3 ? 2 : 0;

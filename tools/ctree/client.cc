@@ -1,0 +1,96 @@
+#include "tools/ctree/client.h"
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "common/util/csv.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "nlohmann/json.hpp"
+#include "services/common/server.h"
+
+namespace concepttree::cli {
+
+std::string StackAddresses::Of(const std::string& s) const {
+  if (s == "ingest") return ingest;
+  if (s == "concept") return concept_addr;
+  if (s == "policy") return policy;
+  if (s == "store") return store;
+  if (s == "trainer") return trainer;
+  return gateway;
+}
+
+absl::Status SaveAddresses(const std::string& dir, const StackAddresses& a) {
+  nlohmann::json j = {{"ingest", a.ingest}, {"concept", a.concept_addr}, {"policy", a.policy},
+                      {"store", a.store},   {"trainer", a.trainer},      {"gateway", a.gateway}};
+  return util::WriteFile(dir + "/stack.json", j.dump(2) + "\n");
+}
+
+absl::StatusOr<StackAddresses> LoadAddresses(const std::string& dir) {
+  auto t = util::ReadFile(dir + "/stack.json");
+  if (!t.ok()) return t.status();
+  StackAddresses a;
+  try {
+    auto j = nlohmann::json::parse(*t);
+    a.ingest = j.value("ingest", a.ingest);
+    a.concept_addr = j.value("concept", a.concept_addr);
+    a.policy = j.value("policy", a.policy);
+    a.store = j.value("store", a.store);
+    a.trainer = j.value("trainer", a.trainer);
+    a.gateway = j.value("gateway", a.gateway);
+  } catch (const std::exception& e) {
+    return absl::DataLossError(absl::StrCat(dir, "/stack.json: ", e.what()));
+  }
+  return a;
+}
+
+absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port) {
+  StackAddresses s;
+  const std::string data = a.Get("data", "");
+  if (!data.empty() && std::filesystem::exists(data + "/stack.json")) {
+    auto l = LoadAddresses(data);
+    if (!l.ok()) return l.status();
+    s = *l;
+  } else if (data.empty() && std::filesystem::exists("var/ctree/stack.json") && !allow_base_port) {
+    auto l = LoadAddresses("var/ctree");
+    if (l.ok()) s = *l;
+  }
+  if (allow_base_port) {
+    const std::string host = a.Get("host", "127.0.0.1");
+    auto base = a.Int("base-port", 50051);
+    if (!base.ok()) return base.status();
+    if (*base <= 0 || *base > 65530) return absl::InvalidArgumentError("--base-port must be in 1..65530");
+    s.ingest = absl::StrCat(host, ":", *base + 0);
+    s.concept_addr = absl::StrCat(host, ":", *base + 1);
+    s.policy = absl::StrCat(host, ":", *base + 2);
+    s.store = absl::StrCat(host, ":", *base + 3);
+    s.trainer = absl::StrCat(host, ":", *base + 4);
+    s.gateway = absl::StrCat(host, ":", *base + 5);
+  }
+  s.ingest = a.Get("ingest", s.ingest);
+  s.concept_addr = a.Get("concept", s.concept_addr);
+  s.policy = a.Get("policy", s.policy);
+  s.store = a.Get("store", s.store);
+  s.trainer = a.Get("trainer", s.trainer);
+  s.gateway = a.Get("gateway", s.gateway);
+  return s;
+}
+
+std::string CheckHealth(const std::string& address, int deadline_ms) {
+  auto stub = grpc::health::v1::Health::NewStub(services::MakeChannel(address));
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, deadline_ms);
+  grpc::health::v1::HealthCheckRequest req;
+  grpc::health::v1::HealthCheckResponse resp;
+  const grpc::Status s = stub->Check(&ctx, req, &resp);
+  if (!s.ok()) return s.error_code() == grpc::StatusCode::UNAVAILABLE || s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED
+                          ? "UNREACHABLE"
+                          : absl::StrCat("ERROR ", s.error_message());
+  return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status());
+}
+
+int ClientDeadline(Args& a) {
+  auto d = a.Int("deadline-ms", 30000);
+  return d.ok() && *d > 0 ? *d : 30000;
+}
+
+}  // namespace concepttree::cli

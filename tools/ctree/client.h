@@ -1,0 +1,33 @@
+// ctree as a client of the services: where they listen, and health checks.
+#pragma once
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "tools/ctree/args.h"
+
+namespace concepttree::cli {
+
+struct StackAddresses {
+  std::string ingest = "127.0.0.1:50051";
+  std::string concept_addr = "127.0.0.1:50052";
+  std::string policy = "127.0.0.1:50053";
+  std::string store = "127.0.0.1:50054";
+  std::string trainer = "127.0.0.1:50055";
+  std::string gateway = "127.0.0.1:50056";
+  std::string Of(const std::string& service) const;
+};
+
+// From --host/--base-port (stack up), --data DIR (the addresses `stack up` saved there),
+// and per-service overrides --store, --policy, --trainer, --concept, --ingest, --gateway.
+absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port = false);
+absl::Status SaveAddresses(const std::string& data_dir, const StackAddresses& a);
+absl::StatusOr<StackAddresses> LoadAddresses(const std::string& data_dir);
+
+// "SERVING", "NOT_SERVING", "UNREACHABLE", ...
+std::string CheckHealth(const std::string& address, int deadline_ms);
+
+// Deadline for client calls (--deadline-ms, default 30000).
+int ClientDeadline(Args& a);
+
+}  // namespace concepttree::cli

@@ -1,0 +1,364 @@
+// ctree as the services' client: store import, train, models, predict, audit,
+// explain, intervene, diagnose. Service errors reach the user as one readable line.
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/util/csv.h"
+#include "common/util/status_macros.h"
+#include "concepttree/v1/policy.grpc.pb.h"
+#include "concepttree/v1/store.grpc.pb.h"
+#include "concepttree/v1/trainer.grpc.pb.h"
+#include "services/common/rpc.h"
+#include "tools/ctree/client.h"
+#include "tools/ctree/command.h"
+
+namespace concepttree::cli {
+namespace {
+
+using services::MakeChannel;
+using services::UnaryCall;
+
+std::string Path(const v1::DecisionPath& p) {
+  std::string s;
+  for (const auto& st : p.steps())
+    absl::StrAppend(&s, absl::StrFormat("  node %3d  %-34s = %.4f %s %.4f -> %s\n", st.node(),
+                                        (st.copy() == v1::CONCEPT_COPY_HISTORY ? "prev " : "") + st.concept_name(),
+                                        st.value(), st.branch() == v1::BRANCH_LEFT ? "<=" : "> ", st.threshold(),
+                                        st.branch() == v1::BRANCH_LEFT ? "false" : "true"));
+  absl::StrAppend(&s, absl::StrFormat("  leaf %3d\n", p.leaf()));
+  return s;
+}
+
+void PrintDecision(const v1::Decision& d) {
+  std::printf("decision %s\n  skill %s   model %s   episode %s   step %d   min margin %.4f\n", d.decision_id().c_str(),
+              d.skill().c_str(), d.model_version().c_str(), d.episode_id().empty() ? "-" : d.episode_id().c_str(),
+              d.step(), d.min_margin());
+  if (!d.expected_skill().empty()) std::printf("  expected %s\n", d.expected_skill().c_str());
+  std::fputs(Path(d.path()).c_str(), stdout);
+}
+
+absl::Status StoreImport(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  const std::string episode_id = a.Get("episode-id", "");
+  const std::string robot = a.Get("robot", "");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  if (a.positional().empty()) return absl::InvalidArgumentError("give the episode directory: ctree store import DIR");
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  for (const auto& dir : a.positional()) {
+    std::error_code ec;
+    const std::string abs = std::filesystem::absolute(dir, ec).string();
+    v1::ImportEpisodeRequest req;
+    req.set_path(abs);
+    req.set_episode_id(a.positional().size() == 1 ? episode_id : "");
+    req.set_robot_id(robot);
+    ASSIGN_OR_RETURN(v1::Episode e, UnaryCall<v1::Episode>("store.ImportEpisode", dl, [&](grpc::ClientContext* c, v1::Episode* o) {
+                       return stub->ImportEpisode(c, req, o);
+                     }));
+    std::printf("imported %s: task %s, split %s, %d steps, %lld frames\n", e.episode_id().c_str(), e.task().c_str(),
+                e.split().c_str(), e.steps_size(), static_cast<long long>(e.num_frames()));
+  }
+  return absl::OkStatus();
+}
+
+void ProgressBar(const v1::TrainingJob& j) {
+  const double frac = j.total_steps() > 0 ? static_cast<double>(j.step()) / static_cast<double>(j.total_steps()) : 0;
+  const int width = 30;
+  const int filled = static_cast<int>(frac * width + 0.5);
+  std::string bar(filled, '#');
+  bar.append(width - filled, '.');
+  std::fprintf(stderr, "\r%-13s [%s] %5.1f%%  loss %.4f  eta %4.0fs ", j.stage().c_str(), bar.c_str(), frac * 100,
+               j.loss(), j.eta_s());
+  std::fflush(stderr);
+}
+
+absl::Status Train(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  v1::StartTrainingRequest req;
+  ASSIGN_OR_RETURN(std::string task, a.Required("task"));
+  req.set_task(task);
+  const std::string lambda = a.Get("lambda", "");
+  if (!lambda.empty()) {
+    char* end = nullptr;
+    const double v = std::strtod(lambda.c_str(), &end);
+    if (*end != '\0' || v < 0) return absl::InvalidArgumentError(absl::StrCat("--lambda '", lambda, "' is not a number >= 0"));
+    req.set_skill_loss_weight(v);
+  }
+  ASSIGN_OR_RETURN(int depth, a.Int("max-depth", 7));
+  req.set_max_depth(depth);
+  req.set_history(!a.Bool("no-history"));
+  ASSIGN_OR_RETURN(int seed, a.Int("seed", 0));
+  req.set_seed(static_cast<uint32_t>(seed));
+  req.set_encoder(a.Get("encoder", "classic"));
+  req.set_onnx_model_path(a.Get("onnx-model", ""));
+  ASSIGN_OR_RETURN(int steps, a.Int("steps", 1000));
+  req.set_steps(steps);
+  req.set_annotator(a.Get("annotator", "sim-vlm"));
+  req.set_validation_fraction(0.2);
+  for (const auto& e : a.All("episode")) req.add_episode_ids(e);
+  req.set_activate(a.Bool("activate"));
+  const bool no_wait = a.Bool("no-wait");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  auto stub = v1::TrainerService::NewStub(MakeChannel(addr.trainer));
+  ASSIGN_OR_RETURN(v1::TrainingJob job, UnaryCall<v1::TrainingJob>("trainer.StartTraining", dl, [&](grpc::ClientContext* c, v1::TrainingJob* o) {
+                     return stub->StartTraining(c, req, o);
+                   }));
+  std::fprintf(stderr, "job %s started\n", job.job_id().c_str());
+  if (no_wait) {
+    std::printf("%s\n", job.job_id().c_str());
+    return absl::OkStatus();
+  }
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, 3600 * 1000);
+  v1::WatchJobRequest wr;
+  wr.set_job_id(job.job_id());
+  auto reader = stub->WatchJob(&ctx, wr);
+  v1::TrainingJob last = job;
+  RETURN_IF_ERROR(services::ReadStream<v1::TrainingJob>("trainer.WatchJob", &ctx, reader.get(), [&](const v1::TrainingJob& j) {
+    last = j;
+    ProgressBar(j);
+    return true;
+  }));
+  std::fprintf(stderr, "\n");
+  if (last.state() != v1::JOB_STATE_SUCCEEDED)
+    return absl::AbortedError(absl::StrCat("job ", last.job_id(), " ", v1::JobState_Name(last.state()),
+                                           last.error().empty() ? "" : ": " + last.error()));
+  std::printf("model %s registered", last.model_version().c_str());
+  for (const auto& [k, v] : last.metrics()) std::printf("  %s=%.4g", k.c_str(), v);
+  std::printf("\nfeatures: %lld from cache, %lld encoded\n", static_cast<long long>(last.cached_features()),
+              static_cast<long long>(last.encoded_features()));
+  return absl::OkStatus();
+}
+
+absl::Status ModelsList(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  v1::ListModelsRequest req;
+  req.set_task(a.Get("task", ""));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  ASSIGN_OR_RETURN(v1::ListModelsResponse r, UnaryCall<v1::ListModelsResponse>("store.ListModels", dl, [&](grpc::ClientContext* c, v1::ListModelsResponse* o) {
+                     return stub->ListModels(c, req, o);
+                   }));
+  std::printf("%-24s %-14s %-6s %-7s %-6s %s\n", "version", "task", "active", "history", "nodes", "metrics");
+  for (const auto& m : r.models()) {
+    std::string metrics;
+    for (const auto& [k, v] : m.metrics()) absl::StrAppend(&metrics, k, "=", absl::StrFormat("%.3g", v), " ");
+    std::printf("%-24s %-14s %-6s %-7s %-6d %s\n", m.model_version().c_str(), m.task().c_str(), m.active() ? "*" : "",
+                m.history() ? "yes" : "no", m.num_nodes(), metrics.c_str());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ModelsActivate(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  if (a.positional().size() != 1) return absl::InvalidArgumentError("give one model version: ctree models activate VERSION");
+  v1::TrainerActivateRequest req;
+  req.set_model_version(a.positional()[0]);
+  auto stub = v1::TrainerService::NewStub(MakeChannel(addr.trainer));
+  ASSIGN_OR_RETURN(v1::ModelInfo m, UnaryCall<v1::ModelInfo>("trainer.Activate", dl, [&](grpc::ClientContext* c, v1::ModelInfo* o) {
+                     return stub->Activate(c, req, o);
+                   }));
+  std::printf("activated %s for task %s\n", m.model_version().c_str(), m.task().c_str());
+  return absl::OkStatus();
+}
+
+absl::Status Predict(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  ASSIGN_OR_RETURN(std::string task, a.Required("task"));
+  ASSIGN_OR_RETURN(std::string image, a.Required("image"));
+  v1::PredictRequest req;
+  req.set_task(task);
+  req.set_episode_id(a.Get("episode", ""));
+  req.set_robot_id(a.Get("robot", ""));
+  req.set_expected_skill(a.Get("expected", ""));
+  ASSIGN_OR_RETURN(int step, a.Int("step", -1));
+  req.set_step(step);
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string bytes, util::ReadFile(image));
+  const bool jpeg = bytes.size() > 2 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8;
+  req.mutable_frame()->set_image(std::move(bytes));
+  req.mutable_frame()->set_encoding(jpeg ? v1::IMAGE_ENCODING_JPEG : v1::IMAGE_ENCODING_PNG);
+  req.mutable_frame()->set_robot_id(req.robot_id());
+  auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
+  ASSIGN_OR_RETURN(v1::Decision d, UnaryCall<v1::Decision>("policy.Predict", dl, [&](grpc::ClientContext* c, v1::Decision* o) {
+                     return stub->Predict(c, req, o);
+                   }));
+  PrintDecision(d);
+  return absl::OkStatus();
+}
+
+absl::Status Audit(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  v1::AuditRequest req;
+  req.set_episode_id(a.Get("episode", ""));
+  req.set_robot_id(a.Get("robot", ""));
+  req.set_model_version(a.Get("model", ""));
+  req.set_predicted_skill(a.Get("skill", ""));
+  req.set_expected_skill(a.Get("expected", ""));
+  req.set_mismatch_only(a.Bool("mismatch"));
+  req.set_concept_on_path(a.Get("concept", ""));
+  const std::string iv = a.Get("intervened", "");
+  if (iv == "yes") req.set_intervened(1);
+  else if (iv == "no") req.set_intervened(2);
+  else if (!iv.empty()) return absl::InvalidArgumentError("--intervened takes yes or no");
+  ASSIGN_OR_RETURN(int since, a.Int("since", 0));
+  ASSIGN_OR_RETURN(int until, a.Int("until", 0));
+  if (since > 0) req.mutable_since()->set_seconds(since);
+  if (until > 0) req.mutable_until()->set_seconds(until);
+  ASSIGN_OR_RETURN(int limit, a.Int("limit", 100));
+  req.set_limit(limit);
+  const bool paths = a.Bool("paths");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, ClientDeadline(a));
+  auto reader = stub->Audit(&ctx, req);
+  std::printf("%-36s %-22s %-4s %-28s %-28s %-6s %s\n", "decision", "episode", "step", "skill", "expected", "margin",
+              "path");
+  int n = 0;
+  RETURN_IF_ERROR(services::ReadStream<v1::AuditPage>("store.Audit", &ctx, reader.get(), [&](const v1::AuditPage& p) {
+    for (const auto& d : p.decisions()) {
+      std::string path;
+      for (const auto& st : d.path().steps())
+        absl::StrAppend(&path, path.empty() ? "" : " ", st.copy() == v1::CONCEPT_COPY_HISTORY ? "prev_" : "",
+                        st.concept_name(), st.branch() == v1::BRANCH_LEFT ? "=F" : "=T");
+      std::printf("%-36s %-22s %-4d %-28s %-28s %-6.3f %s%s\n", d.decision_id().c_str(), d.episode_id().c_str(), d.step(),
+                  d.skill().c_str(), d.expected_skill().c_str(), d.min_margin(), path.c_str(),
+                  d.intervened() ? "  [intervened]" : "");
+      if (paths) std::fputs(Path(d.path()).c_str(), stdout);
+      ++n;
+    }
+    return true;
+  }));
+  std::printf("%d decisions\n", n);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd) {
+  if (a.positional().size() != 1) return absl::InvalidArgumentError(absl::StrCat("give one decision id: ctree ", cmd, " DECISION"));
+  return a.positional()[0];
+}
+
+absl::Status Explain(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneId(a, "explain"));
+  v1::ExplainRequest req;
+  req.set_decision_id(id);
+  auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
+  ASSIGN_OR_RETURN(v1::Decision d, UnaryCall<v1::Decision>("policy.Explain", dl, [&](grpc::ClientContext* c, v1::Decision* o) {
+                     return stub->Explain(c, req, o);
+                   }));
+  PrintDecision(d);
+  return absl::OkStatus();
+}
+
+absl::Status Intervene(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  const auto sets = a.All("set");
+  v1::InterveneRequest req;
+  req.set_operator_id(a.Get("operator", ""));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneId(a, "intervene"));
+  req.set_decision_id(id);
+  if (sets.empty()) return absl::InvalidArgumentError("give at least one --set concept=value (prev_<concept> for the history copy)");
+  for (const auto& s : sets) {
+    const size_t eq = s.rfind('=');
+    if (eq == std::string::npos || eq == 0) return absl::InvalidArgumentError(absl::StrCat("--set '", s, "' is not concept=value"));
+    std::string name = s.substr(0, eq);
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str() + eq + 1, &end);
+    if (*end != '\0' || eq + 1 == s.size()) return absl::InvalidArgumentError(absl::StrCat("--set '", s, "': value is not a number"));
+    auto* e = req.add_edits();
+    if (name.rfind("prev_", 0) == 0) {
+      e->set_copy(v1::CONCEPT_COPY_HISTORY);
+      name = name.substr(5);
+    } else {
+      e->set_copy(v1::CONCEPT_COPY_CURRENT);
+    }
+    e->set_concept_name(name);
+    e->set_value(v);
+  }
+  auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
+  ASSIGN_OR_RETURN(v1::Intervention iv, UnaryCall<v1::Intervention>("policy.Intervene", dl, [&](grpc::ClientContext* c, v1::Intervention* o) {
+                     return stub->Intervene(c, req, o);
+                   }));
+  std::printf("intervention %s on decision %s\n  new skill %s\n%s", iv.intervention_id().c_str(), iv.decision_id().c_str(),
+              iv.new_skill().c_str(), Path(iv.new_path()).c_str());
+  return absl::OkStatus();
+}
+
+absl::Status Diagnose(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  v1::DiagnoseRequest req;
+  req.set_expected_skill(a.Get("expected", ""));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneId(a, "diagnose"));
+  req.set_decision_id(id);
+  auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
+  ASSIGN_OR_RETURN(v1::Diagnosis d, UnaryCall<v1::Diagnosis>("policy.Diagnose", dl, [&](grpc::ClientContext* c, v1::Diagnosis* o) {
+                     return stub->Diagnose(c, req, o);
+                   }));
+  std::printf("predicted %s, expected %s\n  divergent node %d (shared prefix %d, nearest correct leaf %d)\n"
+              "  concept %s (%s) = %.4f, threshold %.4f: went %s, needs %s\n  suggested: ctree intervene %s --set %s%s=%g\n"
+              "  skill after that edit: %s\n",
+              d.predicted_skill().c_str(), d.expected_skill().c_str(), d.divergent_node(), d.shared_prefix(),
+              d.target_leaf(), d.concept_name().c_str(), d.copy() == v1::CONCEPT_COPY_HISTORY ? "history c_{t-1}" : "current c_t",
+              d.value(), d.threshold(), d.taken() == v1::BRANCH_LEFT ? "false" : "true",
+              d.required() == v1::BRANCH_LEFT ? "false" : "true", d.decision_id().c_str(),
+              d.copy() == v1::CONCEPT_COPY_HISTORY ? "prev_" : "", d.concept_name().c_str(), d.suggested_value(),
+              d.skill_after_edit().c_str());
+  return absl::OkStatus();
+}
+
+const char kAddr[] =
+    "  Addresses: --data DIR (read DIR/stack.json written by `ctree stack up`), or --store/--policy/--trainer ADDR;\n"
+    "  default var/ctree/stack.json, else 127.0.0.1:50051-50056. --deadline-ms N (default 30000).\n";
+
+std::vector<Command> ClientCommands() {
+  return {
+      {"store", "import", "import episode directories (simulator format) into the store, atomically",
+       std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
+      {"train", "", "train a model over RPC, with a progress bar",
+       std::string("usage: ctree train --task T [--lambda L] [--max-depth 7] [--no-history] [--seed 0] [--steps 1000]\n"
+                   "                   [--encoder classic|onnx --onnx-model PATH] [--episode ID ...] [--annotator sim-vlm]\n"
+                   "                   [--activate] [--no-wait]\n") + kAddr,
+       {"no-history", "activate", "no-wait"}, Train},
+      {"models", "list", "registered models", std::string("usage: ctree models list [--task T]\n") + kAddr, {}, ModelsList},
+      {"models", "activate", "make a model active (concept and policy services switch)",
+       std::string("usage: ctree models activate VERSION\n") + kAddr, {}, ModelsActivate},
+      {"predict", "", "predict the next skill for an image",
+       std::string("usage: ctree predict --task T --image FILE [--episode E] [--robot R] [--step N] [--expected SKILL]\n"
+                   "  With --episode, the policy keeps c_{t-1} for the episode (history models).\n") + kAddr,
+       {}, Predict},
+      {"audit", "", "stored decisions, filtered, as a table",
+       std::string("usage: ctree audit [--episode E] [--robot R] [--model V] [--skill S] [--expected S] [--mismatch]\n"
+                   "                   [--concept C] [--intervened yes|no] [--since UNIX_S] [--until UNIX_S] [--limit 100]\n"
+                   "                   [--paths]\n") + kAddr,
+       {"mismatch", "paths"}, Audit},
+      {"explain", "", "a stored decision and its path", std::string("usage: ctree explain DECISION\n") + kAddr, {}, Explain},
+      {"intervene", "", "edit concepts of a stored decision and see the new path (stored)",
+       std::string("usage: ctree intervene DECISION --set concept=value [--set prev_concept=value] [--operator NAME]\n") + kAddr,
+       {}, Intervene},
+      {"diagnose", "", "the divergent node and concept of a wrong decision",
+       std::string("usage: ctree diagnose DECISION [--expected SKILL]\n") + kAddr, {}, Diagnose},
+  };
+}
+
+}  // namespace
+
+CT_REGISTER_COMMANDS(ClientCommands);
+
+}  // namespace concepttree::cli

@@ -1,0 +1,206 @@
+// ctree stack up | down | status: the services as local processes from build/bin/.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/util/csv.h"
+#include "common/util/status_macros.h"
+#include "tools/ctree/client.h"
+#include "tools/ctree/command.h"
+
+namespace concepttree::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ServiceDef {
+  std::string name;
+  std::string binary;
+  int port_offset;
+};
+
+const std::vector<ServiceDef>& Services() {
+  static const std::vector<ServiceDef> s = {
+      {"store", "store_service", 3},     {"concept", "concept_service", 1}, {"policy", "policy_service", 2},
+      {"ingest", "ingest_service", 0},   {"trainer", "trainer_service", 4}, {"gateway", "gateway_service", 5},
+  };
+  return s;
+}
+
+std::string BinDir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("build/bin") : exe.parent_path().string();
+}
+
+std::string PidFile(const std::string& data, const std::string& name) { return data + "/run/" + name + ".pid"; }
+
+int ReadPid(const std::string& path) {
+  auto t = util::ReadFile(path);
+  if (!t.ok()) return 0;
+  return std::atoi(t->c_str());
+}
+
+bool Alive(int pid) { return pid > 0 && kill(pid, 0) == 0; }
+
+std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, const std::string& data) {
+  std::vector<std::string> v = {"--listen", a.Of(s.name)};
+  if (s.name == "store") {
+    v.insert(v.end(), {"--db", data + "/store.db"});
+  } else {
+    v.insert(v.end(), {"--store", a.store});
+  }
+  if (s.name == "policy" || s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--concept_service", a.concept_addr});
+  if (s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--policy", a.policy});
+  if (s.name == "gateway") v.insert(v.end(), {"--ingest", a.ingest});
+  return v;
+}
+
+absl::StatusOr<int> Spawn(const std::string& bin, const std::vector<std::string>& args, const std::string& log) {
+  const pid_t pid = fork();
+  if (pid < 0) return absl::InternalError("fork failed");
+  if (pid == 0) {
+    setsid();  // survive the ctree process; stopped by `ctree stack down`
+    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd >= 0) {
+      dup2(fd, 1);
+      dup2(fd, 2);
+      close(fd);
+    }
+    const int devnull = open("/dev/null", O_RDONLY);
+    if (devnull >= 0) dup2(devnull, 0);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(bin.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(bin.c_str(), argv.data());
+    _exit(127);
+  }
+  return static_cast<int>(pid);
+}
+
+absl::Status Up(Args& a) {
+  const std::string data = a.Get("data", "var/ctree");
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a, /*allow_base_port=*/true));
+  const std::string only = a.Get("services", "");
+  ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 30));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  std::error_code ec;
+  fs::create_directories(data + "/run", ec);
+  fs::create_directories(data + "/logs", ec);
+  if (ec) return absl::PermissionDeniedError(absl::StrCat("cannot create ", data, ": ", ec.message()));
+  RETURN_IF_ERROR(SaveAddresses(data, addr));
+  const std::string bin = BinDir();
+  std::vector<std::string> wanted;
+  if (!only.empty()) wanted = absl::StrSplit(only, ',');
+  for (const auto& s : Services()) {
+    if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), s.name) == wanted.end()) continue;
+    const std::string path = bin + "/" + s.binary;
+    if (!fs::exists(path)) {
+      if (!wanted.empty()) return absl::NotFoundError(absl::StrCat(path, " is not built"));
+      std::printf("%-8s not built (%s), skipped\n", s.name.c_str(), path.c_str());
+      continue;
+    }
+    const int old = ReadPid(PidFile(data, s.name));
+    if (Alive(old)) {
+      std::printf("%-8s already running (pid %d)\n", s.name.c_str(), old);
+      continue;
+    }
+    ASSIGN_OR_RETURN(int pid, Spawn(path, ArgsFor(s, addr, data), data + "/logs/" + s.name + ".log"));
+    RETURN_IF_ERROR(util::WriteFile(PidFile(data, s.name), absl::StrCat(pid, "\n")));
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+    bool healthy = false;
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (!Alive(pid)) {
+        int st = 0;
+        waitpid(pid, &st, WNOHANG);
+        return absl::UnavailableError(absl::StrCat(s.name, " exited at start; see ", data, "/logs/", s.name, ".log"));
+      }
+      if (CheckHealth(addr.Of(s.name), 500) == "SERVING") {
+        healthy = true;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    if (!healthy)
+      return absl::DeadlineExceededError(absl::StrCat(s.name, " did not become healthy within ", timeout_s,
+                                                      " s; see ", data, "/logs/", s.name, ".log"));
+    std::printf("%-8s up   pid %-7d %s\n", s.name.c_str(), pid, addr.Of(s.name).c_str());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Down(Args& a) {
+  const std::string data = a.Get("data", "var/ctree");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  // Reverse order: dependants first.
+  for (auto it = Services().rbegin(); it != Services().rend(); ++it) {
+    const int pid = ReadPid(PidFile(data, it->name));
+    if (!Alive(pid)) {
+      std::remove(PidFile(data, it->name).c_str());
+      continue;
+    }
+    kill(pid, SIGTERM);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (Alive(pid) && std::chrono::steady_clock::now() < deadline) {
+      waitpid(pid, nullptr, WNOHANG);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (Alive(pid)) {
+      kill(pid, SIGKILL);
+      std::printf("%-8s killed (did not stop within 10 s)\n", it->name.c_str());
+    } else {
+      std::printf("%-8s stopped\n", it->name.c_str());
+    }
+    std::remove(PidFile(data, it->name).c_str());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Status(Args& a) {
+  const std::string data = a.Get("data", "var/ctree");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  auto addr = LoadAddresses(data);
+  StackAddresses ad = addr.ok() ? *addr : StackAddresses{};
+  std::printf("%-8s %-8s %-22s %s\n", "service", "pid", "address", "health");
+  for (const auto& s : Services()) {
+    const int pid = ReadPid(PidFile(data, s.name));
+    const std::string health = CheckHealth(ad.Of(s.name), 1000);
+    std::printf("%-8s %-8s %-22s %s\n", s.name.c_str(), Alive(pid) ? std::to_string(pid).c_str() : "-",
+                ad.Of(s.name).c_str(), health.c_str());
+  }
+  return absl::OkStatus();
+}
+
+std::vector<Command> StackCommands() {
+  const std::string common =
+      "  --data DIR (default var/ctree): database, logs, pid files and the stack's addresses.\n";
+  return {
+      {"stack", "up", "start the services from build/bin and wait for health",
+       "usage: ctree stack up [--data DIR] [--host 127.0.0.1] [--base-port 50051] [--services store,concept,...]\n"
+       "                      [--timeout 30]\n"
+       "  Ports: ingest base+0, concept +1, policy +2, store +3, trainer +4, gateway +5.\n" + common,
+       {}, Up},
+      {"stack", "down", "stop the services (SIGTERM, then SIGKILL after 10 s)",
+       "usage: ctree stack down [--data DIR]\n" + common, {}, Down},
+      {"stack", "status", "each service's process and health",
+       "usage: ctree stack status [--data DIR]\n" + common, {}, Status},
+  };
+}
+
+}  // namespace
+
+CT_REGISTER_COMMANDS(StackCommands);
+
+}  // namespace concepttree::cli
