@@ -18,7 +18,8 @@ void PrintOverview(const std::vector<Command>& cmds, const std::string& group) {
   std::printf("ctree - ConceptTree: an explainable high-level robot policy\n\n");
   std::printf("usage: ctree <group> <command> [flags]   (every command takes --help)\n\n");
   for (const auto& c : cmds)
-    if (group.empty() || c.group == group) std::printf("  %-6s %-10s %s\n", c.group.c_str(), c.name.c_str(), c.summary.c_str());
+    if (group.empty() || c.group == group)
+      std::printf("  %-18s %s\n", (c.group + " " + c.name).c_str(), c.summary.c_str());
 }
 
 }  // namespace
