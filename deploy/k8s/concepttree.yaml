@@ -1,0 +1,82 @@
+# A fleet on Kubernetes: stateless concept/policy replicas behind headless Services
+# (gRPC client-side load balancing: dns:///policy.concepttree.svc:50053 with
+# round_robin), the store on a volume (one writer; past one node, a server database),
+# training as Jobs (see trainer-job.yaml). Validate: kubectl apply --dry-run=client -f .
+apiVersion: v1
+kind: Namespace
+metadata: {name: concepttree}
+---
+apiVersion: apps/v1
+kind: StatefulSet
+metadata: {name: store, namespace: concepttree}
+spec:
+  serviceName: store
+  replicas: 1
+  selector: {matchLabels: {app: store}}
+  template:
+    metadata: {labels: {app: store}}
+    spec:
+      terminationGracePeriodSeconds: 15
+      containers:
+        - name: store
+          image: concepttree:dev
+          command: ["store_service", "--listen", "0.0.0.0:50054", "--db", "/data/store.db"]
+          ports: [{containerPort: 50054, name: grpc}]
+          readinessProbe: {grpc: {port: 50054}, periodSeconds: 5}
+          livenessProbe: {grpc: {port: 50054}, periodSeconds: 10}
+          volumeMounts: [{name: data, mountPath: /data}]
+  volumeClaimTemplates:
+    - metadata: {name: data}
+      spec: {accessModes: [ReadWriteOnce], resources: {requests: {storage: 20Gi}}}
+---
+apiVersion: v1
+kind: Service
+metadata: {name: store, namespace: concepttree}
+spec: {selector: {app: store}, ports: [{port: 50054, name: grpc}]}
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata: {name: concept, namespace: concepttree}
+spec:
+  replicas: 2
+  selector: {matchLabels: {app: concept}}
+  template:
+    metadata: {labels: {app: concept}}
+    spec:
+      terminationGracePeriodSeconds: 15
+      containers:
+        - name: concept
+          image: concepttree:dev
+          command: ["concept_service", "--listen", "0.0.0.0:50052", "--store", "store:50054"]
+          ports: [{containerPort: 50052, name: grpc}]
+          readinessProbe: {grpc: {port: 50052}, periodSeconds: 5}
+          resources: {requests: {cpu: "1", memory: 512Mi}}
+---
+apiVersion: v1
+kind: Service
+metadata: {name: concept, namespace: concepttree}
+spec: {clusterIP: None, selector: {app: concept}, ports: [{port: 50052, name: grpc}]}
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata: {name: policy, namespace: concepttree}
+spec:
+  replicas: 2
+  selector: {matchLabels: {app: policy}}
+  template:
+    metadata: {labels: {app: policy}}
+    spec:
+      terminationGracePeriodSeconds: 15
+      containers:
+        - name: policy
+          image: concepttree:dev
+          command: ["policy_service", "--listen", "0.0.0.0:50053", "--store", "store:50054",
+                    "--concept_service", "dns:///concept.concepttree.svc.cluster.local:50052"]
+          ports: [{containerPort: 50053, name: grpc}]
+          readinessProbe: {grpc: {port: 50053}, periodSeconds: 5}
+          resources: {requests: {cpu: 500m, memory: 256Mi}}
+---
+apiVersion: v1
+kind: Service
+metadata: {name: policy, namespace: concepttree}
+spec: {clusterIP: None, selector: {app: policy}, ports: [{port: 50053, name: grpc}]}
