@@ -1,0 +1,152 @@
+#include "tests/services/local_stack.h"
+
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "common/util/csv.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "services/common/server.h"
+
+namespace concepttree::testing {
+
+int FreeLoopbackPort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0) {
+    close(fd);
+    return 0;
+  }
+  socklen_t len = sizeof(a);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  const int port = ntohs(a.sin_port);
+  close(fd);
+  return port;
+}
+
+std::string BinaryDir() {
+  const char* b = std::getenv("CT_BINARY_DIR");
+  return std::string(b ? b : ".") + "/bin";
+}
+
+namespace {
+
+const std::map<std::string, std::string>& Binaries() {
+  static const std::map<std::string, std::string> m = {
+      {"store", "store_service"},     {"concept", "concept_service"}, {"policy", "policy_service"},
+      {"ingest", "ingest_service"},   {"trainer", "trainer_service"}, {"gateway", "gateway_service"}};
+  return m;
+}
+
+bool Healthy(const std::string& addr) {
+  auto stub = grpc::health::v1::Health::NewStub(services::MakeChannel(addr));
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, 300);
+  grpc::health::v1::HealthCheckRequest req;
+  grpc::health::v1::HealthCheckResponse resp;
+  return stub->Check(&ctx, req, &resp).ok() && resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<std::string>& services,
+                                                              const std::string& data_dir) {
+  std::unique_ptr<LocalStack> s(new LocalStack);
+  s->data_dir_ = data_dir;
+  if (s->data_dir_.empty()) {
+    char tmpl[] = "/tmp/ct_stack_XXXXXX";
+    if (!mkdtemp(tmpl)) return absl::InternalError("mkdtemp failed");
+    s->data_dir_ = tmpl;
+  }
+  for (const auto& name : {"store", "concept", "policy", "ingest", "trainer", "gateway"})
+    s->addresses_[name] = absl::StrCat("127.0.0.1:", FreeLoopbackPort());
+  for (const auto& name : services) {
+    auto it = Binaries().find(name);
+    if (it == Binaries().end()) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
+    const std::string bin = BinaryDir() + "/" + it->second;
+    if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
+    std::vector<std::string> args = {bin, "--listen", s->addresses_[name]};
+    if (name == "store") {
+      args.insert(args.end(), {"--db", s->data_dir_ + "/store.db"});
+    } else {
+      args.insert(args.end(), {"--store", s->addresses_["store"]});
+    }
+    if (name == "policy" || name == "trainer" || name == "gateway")
+      args.insert(args.end(), {"--concept_service", s->addresses_["concept"]});
+    if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", s->addresses_["policy"]});
+    if (name == "gateway") args.insert(args.end(), {"--ingest", s->addresses_["ingest"]});
+    const std::string log = s->data_dir_ + "/" + name + ".log";
+    const pid_t pid = fork();
+    if (pid == 0) {
+      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(fd, 1);
+      dup2(fd, 2);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    s->pids_[name] = pid;
+    s->order_.push_back(name);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!Healthy(s->addresses_[name])) {
+      if (!s->Running(name) || std::chrono::steady_clock::now() > deadline)
+        return absl::UnavailableError(absl::StrCat(name, " did not become healthy; log:\n", s->Log(name)));
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
+  return s;
+}
+
+LocalStack::~LocalStack() {
+  for (auto it = order_.rbegin(); it != order_.rend(); ++it) Stop(*it);
+}
+
+void LocalStack::Stop(const std::string& name) {
+  auto it = pids_.find(name);
+  if (it == pids_.end() || it->second <= 0) return;
+  const int pid = it->second;
+  kill(pid, SIGTERM);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (waitpid(pid, nullptr, WNOHANG) == pid) {
+      it->second = 0;
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  it->second = 0;
+}
+
+std::string LocalStack::Address(const std::string& service) const {
+  auto it = addresses_.find(service);
+  return it == addresses_.end() ? "" : it->second;
+}
+
+bool LocalStack::Running(const std::string& service) const {
+  auto it = pids_.find(service);
+  if (it == pids_.end() || it->second <= 0) return false;
+  return waitpid(it->second, nullptr, WNOHANG) == 0;
+}
+
+std::string LocalStack::Log(const std::string& service) const {
+  auto t = util::ReadFile(data_dir_ + "/" + service + ".log");
+  return t.ok() ? *t : "(no log)";
+}
+
+}  // namespace concepttree::testing

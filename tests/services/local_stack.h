@@ -1,0 +1,47 @@
+// Test helper: the ConceptTree services as real subprocesses on free loopback ports.
+//
+//   auto stack = LocalStack::Start({"store", "concept", "policy", "trainer"});
+//   ASSERT_TRUE(stack.ok()) << stack.status();
+//   auto store = v1::StoreService::NewStub(MakeChannel((*stack)->Address("store")));
+//
+// Binaries come from $CT_BINARY_DIR/bin; each writes its log to <data>/<name>.log, which
+// is printed when a service fails to become healthy. The destructor sends SIGTERM and
+// waits (SIGKILL after 10 s).
+// Thread-safety: not thread-safe.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace concepttree::testing {
+
+int FreeLoopbackPort();
+std::string BinaryDir();
+
+class LocalStack {
+ public:
+  // Services by short name: store, concept, policy, ingest, trainer, gateway.
+  static absl::StatusOr<std::unique_ptr<LocalStack>> Start(const std::vector<std::string>& services,
+                                                           const std::string& data_dir = "");
+  ~LocalStack();
+
+  std::string Address(const std::string& service) const;
+  const std::string& data_dir() const { return data_dir_; }
+  // Whether the process of a service is still running.
+  bool Running(const std::string& service) const;
+  std::string Log(const std::string& service) const;
+  void Stop(const std::string& service);
+
+ private:
+  LocalStack() = default;
+  std::string data_dir_;
+  std::map<std::string, std::string> addresses_;
+  std::map<std::string, int> pids_;
+  std::vector<std::string> order_;
+};
+
+}  // namespace concepttree::testing
