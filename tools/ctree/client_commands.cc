@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "common/tree/export.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "concepttree/v1/policy.grpc.pb.h"
@@ -323,6 +324,31 @@ absl::Status Diagnose(Args& a) {
   return absl::OkStatus();
 }
 
+absl::Status ExportModel(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  v1::ExportRequest req;
+  req.set_task(a.Get("task", ""));
+  req.set_model_version(a.Get("model", ""));
+  const std::string format = a.Get("format", "text");
+  const std::string out = a.Get("out", "");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  if (req.task().empty() && req.model_version().empty()) return absl::InvalidArgumentError("give --task T or --model VERSION");
+  if (format == "text") req.set_format(v1::EXPORT_FORMAT_TEXT);
+  else if (format == "dot") req.set_format(v1::EXPORT_FORMAT_DOT);
+  else if (format == "json") req.set_format(v1::EXPORT_FORMAT_JSON);
+  else return absl::InvalidArgumentError(absl::StrCat("unknown --format '", format, "' (text, dot or json)"));
+  auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
+  ASSIGN_OR_RETURN(v1::ExportResponse r, UnaryCall<v1::ExportResponse>("policy.Export", ClientDeadline(a), [&](grpc::ClientContext* c, v1::ExportResponse* o) {
+                     return stub->Export(c, req, o);
+                   }));
+  if (out.empty()) {
+    std::fputs(r.text().c_str(), stdout);
+    return absl::OkStatus();
+  }
+  if (format == "dot" && !out.ends_with(".dot")) return tree::RenderDot(r.text(), out);
+  return util::WriteFile(out, r.text());
+}
+
 const char kAddr[] =
     "  Addresses: --data DIR (read DIR/stack.json written by `ctree stack up`), or --store/--policy/--trainer ADDR;\n"
     "  default var/ctree/stack.json, else 127.0.0.1:50051-50056. --deadline-ms N (default 30000).\n";
@@ -352,6 +378,9 @@ std::vector<Command> ClientCommands() {
       {"intervene", "", "edit concepts of a stored decision and see the new path (stored)",
        std::string("usage: ctree intervene DECISION --set concept=value [--set prev_concept=value] [--operator NAME]\n") + kAddr,
        {}, Intervene},
+      {"export", "", "the active (or a given) model's tree from the policy service",
+       std::string("usage: ctree export --task T | --model VERSION [--format text|dot|json] [--out FILE(.svg/.png renders DOT)]\n") + kAddr,
+       {}, ExportModel},
       {"diagnose", "", "the divergent node and concept of a wrong decision",
        std::string("usage: ctree diagnose DECISION [--expected SKILL]\n") + kAddr, {}, Diagnose},
   };
