@@ -1,0 +1,17 @@
+# The annotation store: SQLite adapter, schema + migrations, typed Store over the v1 protos,
+# episode-directory import (through ct_sim's reader). No gRPC here (services/store/ wraps it).
+if(NOT TARGET ct_sim)
+  message(STATUS "common/store: ct_sim is left out (CT_SKIP_DIRS), so ct_store and the store service are too")
+  return()
+endif()
+find_package(SQLite3 REQUIRED)
+add_library(ct_store
+  database.cc
+  episode_import.cc
+  frame_files.cc
+  schema.cc
+  sha256.cc
+  store.cc)
+target_link_libraries(ct_store
+  PUBLIC ct_proto ct_model_proto SQLite::SQLite3 absl::status absl::statusor absl::synchronization absl::time
+  PRIVATE ct_model ct_sim ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)

@@ -1,0 +1,208 @@
+// The annotation store: one SQLite database of tasks, concept sets, skill libraries,
+// episodes, frames, VLM labels, cached encoder features, models, decisions, interventions
+// and operator overrides, behind typed methods that take and return the concepttree.v1
+// messages. docs/STORE.md describes the schema and the error conventions.
+//
+//   StoreOptions opt;
+//   opt.database.path = "/var/lib/concepttree/store.db";   // or ":memory:" in tests
+//   ASSIGN_OR_RETURN(std::unique_ptr<Store> store, Store::Open(opt));
+//   ASSIGN_OR_RETURN(v1::Episode ep, store->ImportEpisodeDir("/data/ep-0001", "", "panda-1"));
+//   ASSIGN_OR_RETURN(v1::ModelInfo info, store->PutModel(info_in, model_file, /*activate=*/true));
+//   ASSIGN_OR_RETURN(v1::Decision d, store->PutDecision(decision));
+//   v1::AuditRequest q;
+//   q.set_concept_on_path("fridge_door_open");
+//   RETURN_IF_ERROR(store->Audit(q, [](const v1::AuditPage& page) { ...; return absl::OkStatus(); }));
+//
+// Durability: every write method commits its transaction before it returns OK, so a caller
+// (the gRPC service) acknowledges only committed data. A failed write leaves nothing behind.
+//
+// Errors: bad arguments → INVALID_ARGUMENT naming the field; a read of a missing row →
+// NOT_FOUND; a write that refers to a missing parent row (the episode of a frame, the frame
+// of a label, the model or frame of a decision, the decision of an intervention) →
+// FAILED_PRECONDITION naming it (a decision's episode_id is the run it was made in and need
+// not be a stored episode); a duplicate id → ALREADY_EXISTS; changing a frozen concept set →
+// FAILED_PRECONDITION; a database newer than this code → FAILED_PRECONDITION; an image file
+// that is missing or fails its SHA-256 → DATA_LOSS.
+//
+// Frame images are stored content-addressed by SHA-256 as files beside the database
+// (<db>.frames/<sha[0:2]>/<sha>.<png|jpg|rgb>), written before the row commits and removed
+// again when the transaction fails; for ":memory:" (or frames_in_database) they are BLOBs.
+//
+// Thread-safety: thread-safe. One mutex serialises every call on the single SQLite
+// connection (SQLite writes are serial anyway). Audit and ListFrames release the mutex
+// between pages and invoke their callback without holding it, so a slow reader does not
+// block writers; rows committed meanwhile may appear in later pages. ImportEpisodeDir holds
+// the mutex for the whole import (one transaction).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
+#include "common/store/database.h"
+#include "concepttree/v1/common.pb.h"
+#include "concepttree/v1/model.pb.h"
+#include "concepttree/v1/store.pb.h"
+
+namespace concepttree::store {
+
+class NewFileSet;
+
+struct StoreOptions {
+  DatabaseOptions database;
+  // Keep frame images as BLOBs in the database instead of files beside it. Always the case
+  // for ":memory:".
+  bool frames_in_database = false;
+  // Time source for created / stored times and for decisions that carry none (tests inject
+  // a fixed clock). Default: absl::Now.
+  std::function<absl::Time()> clock;
+};
+
+class Store {
+ public:
+  // Opens the database, applies pending migrations and refuses a schema newer than this
+  // code knows (FAILED_PRECONDITION).
+  static absl::StatusOr<std::unique_ptr<Store>> Open(StoreOptions options);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  // --- Tasks: created implicitly by the first concept set / library / episode / model.
+  absl::StatusOr<std::vector<std::string>> ListTasks();
+
+  // --- Concept sets. Version 0 assigns the next version; an explicit version creates that
+  // version or replaces an unfrozen one; a frozen one is immutable (FAILED_PRECONDITION).
+  // `frozen = true` in the set freezes it as it is stored.
+  absl::StatusOr<v1::ConceptSet> PutConceptSet(const v1::ConceptSet& set);
+  // version 0 = the latest.
+  absl::StatusOr<v1::ConceptSet> GetConceptSet(const std::string& task, int version);
+  // Oldest first; empty when the task has none.
+  absl::StatusOr<std::vector<v1::ConceptSet>> ListConceptSets(const std::string& task);
+  // Idempotent. version 0 = the latest.
+  absl::StatusOr<v1::ConceptSet> FreezeConceptSet(const std::string& task, int version);
+
+  // --- Skill libraries: one per task, replaced whole.
+  absl::StatusOr<v1::SkillLibrary> PutSkillLibrary(const v1::SkillLibrary& library);
+  absl::StatusOr<v1::SkillLibrary> GetSkillLibrary(const std::string& task);
+
+  // --- Episodes.
+  // Creates an empty episode (frames arrive with PutFrame). Steps must be numbered 0..n-1.
+  absl::StatusOr<v1::Episode> CreateEpisode(const v1::Episode& episode);
+  absl::StatusOr<v1::Episode> GetEpisode(const std::string& episode_id);
+  // Oldest first; empty filters match everything.
+  absl::StatusOr<std::vector<v1::Episode>> ListEpisodes(const std::string& task, const std::string& split);
+  // Imports an episode directory (docs/EPISODE_FORMAT.md) in one transaction: the episode,
+  // its steps, every frame and the labels in episode.json, or nothing at all (no rows, no
+  // new image files) when anything is wrong. Empty `episode_id` derives it from the
+  // directory name. Errors name the file and the field.
+  absl::StatusOr<v1::Episode> ImportEpisodeDir(const std::string& path, const std::string& episode_id,
+                                               const std::string& robot_id);
+
+  // --- Frames.
+  // Stores the frame and returns its metadata with frame_id set; the image bytes are not
+  // echoed back (GetFrame returns them). An episode_id must name an existing episode.
+  absl::StatusOr<v1::Frame> PutFrame(const v1::Frame& frame);
+  // The frame with its image (re-checked against its SHA-256).
+  absl::StatusOr<v1::Frame> GetFrame(int64_t frame_id);
+  // Frames of an episode in (sequence, frame_id) order, one callback per frame, fetched in
+  // batches; a non-OK status from the callback stops the listing and is returned.
+  absl::Status ListFrames(const v1::ListFramesRequest& request,
+                          const std::function<absl::Status(const v1::Frame&)>& on_frame);
+
+  // --- Labels. A label is keyed by (frame, concept, annotator, model, prompt version);
+  // storing the same key again replaces it. Returns the number stored.
+  absl::StatusOr<int> PutLabels(const v1::PutLabelsRequest& request);
+  // Labels of the episode's frames, by frame then concept; empty annotator = all.
+  absl::StatusOr<std::vector<v1::Label>> ListLabels(const std::string& episode_id, const std::string& annotator);
+
+  // --- Feature cache: frame × encoder id × encoder version → float32 vector. Storing an
+  // existing key replaces it; every vector of one encoder version has the same dimension.
+  absl::StatusOr<int> PutFeatures(const v1::PutFeaturesRequest& request);
+  // Found features in request order, and the requested frames that have none.
+  absl::StatusOr<v1::GetFeaturesResponse> GetFeatures(const v1::GetFeaturesRequest& request);
+
+  // --- Models. PutModel validates the model file, fills the info from it where unset
+  // (task, version, history, encoder, sizes, metrics), assigns "<task>-<n>" when no version
+  // is given, and activates it in the same transaction when asked. Versions are immutable.
+  absl::StatusOr<v1::ModelInfo> PutModel(const v1::ModelInfo& info, const v1::ModelFile& model, bool activate);
+  absl::StatusOr<v1::GetModelResponse> GetModel(const std::string& model_version);
+  // NOT_FOUND when the task has no active model.
+  absl::StatusOr<v1::GetModelResponse> GetActiveModel(const std::string& task);
+  // Newest first; empty task = all tasks.
+  absl::StatusOr<std::vector<v1::ModelInfo>> ListModels(const std::string& task);
+  // Deactivates the task's current model and activates this one in one transaction, so
+  // exactly one model per task is active at any time after the first activation.
+  absl::StatusOr<v1::ModelInfo> ActivateModel(const std::string& model_version);
+
+  // --- Decisions. PutDecision assigns a UUID when decision_id is empty and the store's
+  // time when `time` is unset; `intervened` is derived from the interventions table.
+  absl::StatusOr<v1::Decision> PutDecision(const v1::Decision& decision);
+  absl::StatusOr<v1::Decision> GetDecision(const std::string& decision_id);
+  // Decisions matching `filter` (every AuditRequest field), ordered by (time, decision_id),
+  // delivered page by page (page_size default 100, at most 1000; `limit` caps the total).
+  // Always at least one page; the final one has last = true. A non-OK status from
+  // `on_page` stops the query and is returned.
+  absl::Status Audit(const v1::AuditRequest& filter, const std::function<absl::Status(const v1::AuditPage&)>& on_page);
+  // Stores an intervention on an existing decision (UUID assigned when empty).
+  absl::StatusOr<v1::Intervention> PutIntervention(const v1::Intervention& intervention);
+  // Oldest first; NOT_FOUND for an unknown decision.
+  absl::StatusOr<std::vector<v1::Intervention>> ListInterventions(const std::string& decision_id);
+  // Stores an operator override on an existing decision (UUID assigned when empty).
+  absl::StatusOr<v1::Override> PutOverride(const v1::Override& override_in);
+  // Oldest first; NOT_FOUND for an unknown decision. (No RPC yet; see docs/STORE.md.)
+  absl::StatusOr<std::vector<v1::Override>> ListOverrides(const std::string& decision_id);
+
+  // Directory of the content-addressed frame files ("" when images are BLOBs).
+  const std::string& frames_dir() const { return frames_dir_; }
+
+ private:
+  explicit Store(StoreOptions options);
+  absl::Time Now() const;
+  int64_t NowNs() const;
+  std::string NewUuid();
+
+  // Whether a query with one bound text parameter returns a row.
+  static absl::StatusOr<bool> Exists(Database& db, const std::string& sql, const std::string& key);
+
+  // Helpers that run inside an open transaction (mu_ held).
+  absl::Status EnsureTask(const std::string& task);
+  // A new concept-set version (set.version() >= 1) with its concepts, frozen if set.frozen().
+  absl::Status InsertConceptSetRows(const v1::ConceptSet& set);
+  absl::Status InsertConcepts(int64_t concept_set_id, const v1::ConceptSet& set);
+  // After validation.
+  absl::Status UpsertSkillLibrary(const v1::SkillLibrary& library);
+  absl::StatusOr<v1::ConceptSet> ReadConceptSet(const std::string& task, int version);
+  absl::StatusOr<v1::Episode> ReadEpisode(const std::string& episode_id);
+  absl::StatusOr<v1::ModelInfo> ReadModelInfo(const std::string& model_version);
+  absl::StatusOr<v1::Decision> ReadDecision(const std::string& decision_id);
+  absl::Status RequireDecision(const std::string& decision_id, const char* field);
+  absl::Status ActivateLocked(const std::string& model_version, const std::string& task);
+  // Inserts the episode and its steps (ALREADY_EXISTS for a taken id).
+  absl::Status InsertEpisodeRows(const v1::Episode& episode);
+  // Inserts one frame row (after ValidateFrame); a newly written image file is added to
+  // `new_files` so that it is removed unless the caller's transaction commits.
+  absl::StatusOr<int64_t> InsertFrame(const v1::Frame& frame, NewFileSet* new_files);
+  absl::StatusOr<v1::Frame> ReadFrameRow(const Statement& q, bool with_image);
+  // Inserts or replaces one validated label.
+  absl::Status UpsertLabel(const v1::Label& label, int64_t now_ns);
+
+  StoreOptions options_;
+  std::string frames_dir_;
+  absl::Mutex mu_;
+  std::unique_ptr<Database> db_;
+  std::mt19937_64 uuid_rng_;
+};
+
+// Validation used by Store and available to callers that want to fail early (the ingest
+// service): INVALID_ARGUMENT naming the field.
+absl::Status ValidateFrame(const v1::Frame& frame);
+absl::Status ValidateEpisode(const v1::Episode& episode);
+
+}  // namespace concepttree::store

@@ -1,0 +1,243 @@
+#include "services/store/store_service.h"
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "services/common/server.h"
+
+namespace concepttree::services {
+namespace {
+
+// A call whose deadline has passed or whose client has gone is not worth starting.
+bool Gone(grpc::ServerContext* ctx, grpc::Status* why) {
+  if (!ctx->IsCancelled()) return false;
+  *why = grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled or its deadline passed before it ran");
+  return true;
+}
+
+template <typename T, typename Out>
+grpc::Status Reply(absl::StatusOr<T> r, Out* out) {
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  *out = *std::move(r);
+  return grpc::Status::OK;
+}
+
+template <typename T, typename Field>
+grpc::Status ReplyList(absl::StatusOr<std::vector<T>> r, Field* field) {
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  for (T& item : *r) *field->Add() = std::move(item);
+  return grpc::Status::OK;
+}
+
+// Streams stop when the client goes away; the Store then sees a non-OK callback status.
+absl::Status ClientGone() { return absl::CancelledError("the client cancelled the stream or went away"); }
+
+}  // namespace
+
+#define CT_STORE_CHECK_CALL(ctx)            \
+  do {                                      \
+    grpc::Status gone_;                     \
+    if (Gone(ctx, &gone_)) return gone_;    \
+  } while (0)
+
+grpc::Status StoreServiceImpl::PutConceptSet(grpc::ServerContext* ctx, const v1::PutConceptSetRequest* req,
+                                             v1::ConceptSet* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutConceptSet(req->concept_set()), out);
+}
+
+grpc::Status StoreServiceImpl::FreezeConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req,
+                                                v1::ConceptSet* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->FreezeConceptSet(req->task(), req->version()), out);
+}
+
+grpc::Status StoreServiceImpl::GetConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req,
+                                             v1::ConceptSet* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetConceptSet(req->task(), req->version()), out);
+}
+
+grpc::Status StoreServiceImpl::ListConceptSets(grpc::ServerContext* ctx, const v1::ListConceptSetsRequest* req,
+                                               v1::ListConceptSetsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListConceptSets(req->task()), out->mutable_concept_sets());
+}
+
+grpc::Status StoreServiceImpl::PutSkillLibrary(grpc::ServerContext* ctx, const v1::SkillLibrary* req,
+                                               v1::SkillLibrary* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutSkillLibrary(*req), out);
+}
+
+grpc::Status StoreServiceImpl::GetSkillLibrary(grpc::ServerContext* ctx, const v1::GetSkillLibraryRequest* req,
+                                               v1::SkillLibrary* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetSkillLibrary(req->task()), out);
+}
+
+grpc::Status StoreServiceImpl::ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest*,
+                                         v1::ListTasksResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListTasks(), out->mutable_tasks());
+}
+
+grpc::Status StoreServiceImpl::ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req,
+                                             v1::Episode* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  if (req->path().empty()) return ToGrpcStatus(absl::InvalidArgumentError("import_episode.path is empty"));
+  if (!options_.import_root.empty()) {
+    std::error_code ec;
+    const auto root = std::filesystem::weakly_canonical(options_.import_root, ec);
+    const auto path = std::filesystem::weakly_canonical(req->path(), ec);
+    const auto rel = path.lexically_relative(root);
+    if (ec || rel.empty() || *rel.begin() == "..")
+      return ToGrpcStatus(absl::PermissionDeniedError(absl::StrCat(
+          "import_episode.path '", req->path(), "' is outside the store's import root '", options_.import_root, "'")));
+  }
+  return Reply(store_->ImportEpisodeDir(req->path(), req->episode_id(), req->robot_id()), out);
+}
+
+grpc::Status StoreServiceImpl::CreateEpisode(grpc::ServerContext* ctx, const v1::Episode* req, v1::Episode* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->CreateEpisode(*req), out);
+}
+
+grpc::Status StoreServiceImpl::GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req,
+                                          v1::Episode* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetEpisode(req->episode_id()), out);
+}
+
+grpc::Status StoreServiceImpl::ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,
+                                            v1::ListEpisodesResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListEpisodes(req->task(), req->split()), out->mutable_episodes());
+}
+
+grpc::Status StoreServiceImpl::PutFrame(grpc::ServerContext* ctx, const v1::Frame* req, v1::Frame* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutFrame(*req), out);
+}
+
+grpc::Status StoreServiceImpl::GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::Frame* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetFrame(req->frame_id()), out);
+}
+
+grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
+                                          grpc::ServerWriter<v1::Frame>* writer) {
+  CT_STORE_CHECK_CALL(ctx);
+  absl::Status s = store_->ListFrames(*req, [&](const v1::Frame& f) -> absl::Status {
+    if (ctx->IsCancelled() || !writer->Write(f)) return ClientGone();
+    return absl::OkStatus();
+  });
+  return ToGrpcStatus(s);
+}
+
+grpc::Status StoreServiceImpl::PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req,
+                                         v1::PutLabelsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  absl::StatusOr<int> n = store_->PutLabels(*req);
+  if (!n.ok()) return ToGrpcStatus(n.status());
+  out->set_stored(*n);
+  return grpc::Status::OK;
+}
+
+grpc::Status StoreServiceImpl::ListLabels(grpc::ServerContext* ctx, const v1::ListLabelsRequest* req,
+                                          v1::ListLabelsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListLabels(req->episode_id(), req->annotator()), out->mutable_labels());
+}
+
+grpc::Status StoreServiceImpl::PutFeatures(grpc::ServerContext* ctx, const v1::PutFeaturesRequest* req,
+                                           v1::PutFeaturesResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  absl::StatusOr<int> n = store_->PutFeatures(*req);
+  if (!n.ok()) return ToGrpcStatus(n.status());
+  out->set_stored(*n);
+  return grpc::Status::OK;
+}
+
+grpc::Status StoreServiceImpl::GetFeatures(grpc::ServerContext* ctx, const v1::GetFeaturesRequest* req,
+                                           v1::GetFeaturesResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetFeatures(*req), out);
+}
+
+grpc::Status StoreServiceImpl::PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req,
+                                        v1::ModelInfo* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  if (!req->has_model()) return ToGrpcStatus(absl::InvalidArgumentError("put_model.model is missing"));
+  return Reply(store_->PutModel(req->info(), req->model(), req->activate()), out);
+}
+
+grpc::Status StoreServiceImpl::GetModel(grpc::ServerContext* ctx, const v1::GetModelRequest* req,
+                                        v1::GetModelResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  if (!req->model_version().empty()) {
+    absl::StatusOr<v1::GetModelResponse> r = store_->GetModel(req->model_version());
+    if (r.ok() && !req->task().empty() && r->info().task() != req->task())
+      return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("model '", req->model_version(), "' belongs to task '",
+                                                                  r->info().task(), "', not '", req->task(), "'")));
+    return Reply(std::move(r), out);
+  }
+  if (req->task().empty())
+    return ToGrpcStatus(absl::InvalidArgumentError(
+        "get_model needs model_version, or task for the task's active model"));
+  return Reply(store_->GetActiveModel(req->task()), out);
+}
+
+grpc::Status StoreServiceImpl::ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
+                                          v1::ListModelsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListModels(req->task()), out->mutable_models());
+}
+
+grpc::Status StoreServiceImpl::ActivateModel(grpc::ServerContext* ctx, const v1::ActivateModelRequest* req,
+                                             v1::ModelInfo* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->ActivateModel(req->model_version()), out);
+}
+
+grpc::Status StoreServiceImpl::PutDecision(grpc::ServerContext* ctx, const v1::Decision* req, v1::Decision* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutDecision(*req), out);
+}
+
+grpc::Status StoreServiceImpl::GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req,
+                                           v1::Decision* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetDecision(req->decision_id()), out);
+}
+
+grpc::Status StoreServiceImpl::Audit(grpc::ServerContext* ctx, const v1::AuditRequest* req,
+                                     grpc::ServerWriter<v1::AuditPage>* writer) {
+  CT_STORE_CHECK_CALL(ctx);
+  absl::Status s = store_->Audit(*req, [&](const v1::AuditPage& page) -> absl::Status {
+    if (ctx->IsCancelled() || !writer->Write(page)) return ClientGone();
+    return absl::OkStatus();
+  });
+  return ToGrpcStatus(s);
+}
+
+grpc::Status StoreServiceImpl::PutIntervention(grpc::ServerContext* ctx, const v1::Intervention* req,
+                                               v1::Intervention* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutIntervention(*req), out);
+}
+
+grpc::Status StoreServiceImpl::ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
+                                                 v1::ListInterventionsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListInterventions(req->decision_id()), out->mutable_interventions());
+}
+
+grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::Override* req, v1::Override* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutOverride(*req), out);
+}
+
+#undef CT_STORE_CHECK_CALL
+
+}  // namespace concepttree::services

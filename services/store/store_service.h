@@ -1,0 +1,87 @@
+// concepttree.v1.StoreService over a store::Store: thin synchronous gRPC handlers.
+// Each handler delegates to the Store (which validates its arguments and names the bad
+// field), converts the absl::Status once (services/common ToGrpcStatus), and streams
+// ListFrames / Audit as the Store produces them, stopping when the client goes away.
+// A write's reply is sent only after the Store has committed it.
+//
+//   StoreServiceOptions so;
+//   so.import_root = "/data/episodes";              // optional: confine ImportEpisode paths
+//   StoreServiceImpl impl(store.get(), so);
+//   ASSIGN_OR_RETURN(auto host, services::ServiceHost::BuildAndStart(server_options, {&impl}));
+//
+// Thread-safety: thread-safe (gRPC calls handlers from many threads; the Store serialises).
+#pragma once
+
+#include <string>
+
+#include <grpcpp/grpcpp.h>
+
+#include "common/store/store.h"
+#include "concepttree/v1/store.grpc.pb.h"
+
+namespace concepttree::services {
+
+struct StoreServiceOptions {
+  // When set, ImportEpisode only reads directories inside this one (PERMISSION_DENIED
+  // otherwise): the path is on the store's machine, chosen by the caller.
+  std::string import_root;
+};
+
+class StoreServiceImpl final : public v1::StoreService::Service {
+ public:
+  explicit StoreServiceImpl(store::Store* store, StoreServiceOptions options = {})
+      : store_(store), options_(std::move(options)) {}
+
+  grpc::Status PutConceptSet(grpc::ServerContext* ctx, const v1::PutConceptSetRequest* req,
+                             v1::ConceptSet* out) override;
+  grpc::Status FreezeConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req, v1::ConceptSet* out) override;
+  grpc::Status GetConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req, v1::ConceptSet* out) override;
+  grpc::Status ListConceptSets(grpc::ServerContext* ctx, const v1::ListConceptSetsRequest* req,
+                               v1::ListConceptSetsResponse* out) override;
+  grpc::Status PutSkillLibrary(grpc::ServerContext* ctx, const v1::SkillLibrary* req, v1::SkillLibrary* out) override;
+  grpc::Status GetSkillLibrary(grpc::ServerContext* ctx, const v1::GetSkillLibraryRequest* req,
+                               v1::SkillLibrary* out) override;
+  grpc::Status ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest* req, v1::ListTasksResponse* out) override;
+
+  grpc::Status ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req, v1::Episode* out) override;
+  grpc::Status CreateEpisode(grpc::ServerContext* ctx, const v1::Episode* req, v1::Episode* out) override;
+  grpc::Status GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req, v1::Episode* out) override;
+  grpc::Status ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,
+                            v1::ListEpisodesResponse* out) override;
+
+  grpc::Status PutFrame(grpc::ServerContext* ctx, const v1::Frame* req, v1::Frame* out) override;
+  grpc::Status GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::Frame* out) override;
+  grpc::Status ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
+                          grpc::ServerWriter<v1::Frame>* writer) override;
+
+  grpc::Status PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req, v1::PutLabelsResponse* out) override;
+  grpc::Status ListLabels(grpc::ServerContext* ctx, const v1::ListLabelsRequest* req,
+                          v1::ListLabelsResponse* out) override;
+
+  grpc::Status PutFeatures(grpc::ServerContext* ctx, const v1::PutFeaturesRequest* req,
+                           v1::PutFeaturesResponse* out) override;
+  grpc::Status GetFeatures(grpc::ServerContext* ctx, const v1::GetFeaturesRequest* req,
+                           v1::GetFeaturesResponse* out) override;
+
+  grpc::Status PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req, v1::ModelInfo* out) override;
+  grpc::Status GetModel(grpc::ServerContext* ctx, const v1::GetModelRequest* req, v1::GetModelResponse* out) override;
+  grpc::Status ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
+                          v1::ListModelsResponse* out) override;
+  grpc::Status ActivateModel(grpc::ServerContext* ctx, const v1::ActivateModelRequest* req,
+                             v1::ModelInfo* out) override;
+
+  grpc::Status PutDecision(grpc::ServerContext* ctx, const v1::Decision* req, v1::Decision* out) override;
+  grpc::Status GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req, v1::Decision* out) override;
+  grpc::Status Audit(grpc::ServerContext* ctx, const v1::AuditRequest* req,
+                     grpc::ServerWriter<v1::AuditPage>* writer) override;
+  grpc::Status PutIntervention(grpc::ServerContext* ctx, const v1::Intervention* req, v1::Intervention* out) override;
+  grpc::Status ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
+                                 v1::ListInterventionsResponse* out) override;
+  grpc::Status PutOverride(grpc::ServerContext* ctx, const v1::Override* req, v1::Override* out) override;
+
+ private:
+  store::Store* store_;
+  StoreServiceOptions options_;
+};
+
+}  // namespace concepttree::services

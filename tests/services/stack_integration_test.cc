@@ -1,0 +1,318 @@
+// The whole service path on real processes (issue: the services):
+// import simulated episodes -> train over RPC while watching progress -> activate ->
+// predict from frames -> audit returns the stored decisions with their paths ->
+// intervene on one -> diagnose one -> a second job reuses the feature cache -> the
+// concept and policy services switch models under load without a failed request.
+#include <atomic>
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include "common/image/image.h"
+#include "common/sim/episode.h"
+#include "common/sim/episode_io.h"
+#include "concepttree/v1/policy.grpc.pb.h"
+#include "concepttree/v1/store.grpc.pb.h"
+#include "concepttree/v1/trainer.grpc.pb.h"
+#include "gtest/gtest.h"
+#include "services/common/rpc.h"
+#include "tests/services/local_stack.h"
+
+namespace concepttree {
+namespace {
+
+using services::MakeChannel;
+using services::SetDeadline;
+
+constexpr char kTask[] = "heat-bread";
+
+class StackIntegration : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    auto s = testing::LocalStack::Start({"store", "concept", "policy", "trainer"});
+    ASSERT_TRUE(s.ok()) << s.status();
+    stack_ = s->release();
+  }
+  static void TearDownTestSuite() {
+    delete stack_;
+    stack_ = nullptr;
+  }
+  static testing::LocalStack* stack_;
+};
+testing::LocalStack* StackIntegration::stack_ = nullptr;
+
+v1::TrainingJob WatchToEnd(v1::TrainerService::Stub* trainer, const std::string& job_id,
+                           std::vector<v1::TrainingJob>* updates) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, 600000);
+  v1::WatchJobRequest wr;
+  wr.set_job_id(job_id);
+  auto reader = trainer->WatchJob(&ctx, wr);
+  v1::TrainingJob j, last;
+  while (reader->Read(&j)) {
+    updates->push_back(j);
+    last = j;
+  }
+  EXPECT_TRUE(reader->Finish().ok());
+  return last;
+}
+
+TEST_F(StackIntegration, WholePath) {
+  auto store = v1::StoreService::NewStub(MakeChannel(stack_->Address("store")));
+  auto trainer = v1::TrainerService::NewStub(MakeChannel(stack_->Address("trainer")));
+  auto policy = v1::PolicyService::NewStub(MakeChannel(stack_->Address("policy")));
+
+  // 1. Simulated training episodes, written in the episode format and imported.
+  int64_t total_frames = 0;
+  for (int e = 0; e < 3; ++e) {
+    auto ep = sim::GenerateEpisode(kTask, sim::Split::kTrain, 100 + e);
+    ASSERT_TRUE(ep.ok()) << ep.status();
+    const std::string dir = stack_->data_dir() + "/episodes/train_" + std::to_string(e);
+    ASSERT_TRUE(sim::WriteEpisodeDir(*ep, dir).ok());
+    v1::ImportEpisodeRequest req;
+    req.set_path(dir);
+    req.set_robot_id("panda-sim");
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 120000);
+    v1::Episode out;
+    const grpc::Status st = store->ImportEpisode(&ctx, req, &out);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_EQ(out.task(), kTask);
+    EXPECT_EQ(out.num_frames(), ep->num_frames());
+    total_frames += out.num_frames();
+  }
+  // A corrupt directory is refused and leaves nothing behind.
+  {
+    const std::string bad = stack_->data_dir() + "/episodes/bad";
+    std::filesystem::create_directories(bad);
+    FILE* f = std::fopen((bad + "/episode.json").c_str(), "w");
+    std::fputs("{not json", f);
+    std::fclose(f);
+    v1::ImportEpisodeRequest req;
+    req.set_path(bad);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    v1::Episode out;
+    EXPECT_FALSE(store->ImportEpisode(&ctx, req, &out).ok());
+    v1::ListEpisodesRequest lr;
+    lr.set_task(kTask);
+    v1::ListEpisodesResponse eps;
+    grpc::ClientContext c2;
+    SetDeadline(&c2, 10000);
+    ASSERT_TRUE(store->ListEpisodes(&c2, lr, &eps).ok());
+    EXPECT_EQ(eps.episodes_size(), 3);
+  }
+
+  // 2. Train over RPC while watching progress.
+  v1::StartTrainingRequest tr;
+  tr.set_task(kTask);
+  tr.set_history(true);
+  tr.set_steps(300);
+  tr.set_seed(1);
+  tr.set_validation_fraction(0.34);
+  v1::TrainingJob job;
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &job).ok());
+  }
+  std::vector<v1::TrainingJob> updates;
+  const v1::TrainingJob done = WatchToEnd(trainer.get(), job.job_id(), &updates);
+  ASSERT_EQ(done.state(), v1::JOB_STATE_SUCCEEDED) << done.error();
+  std::set<std::string> stages;
+  int loss_updates = 0;
+  for (const auto& u : updates) {
+    stages.insert(u.stage());
+    loss_updates += u.stage() == "concept_layer" && u.loss() > 0;
+  }
+  EXPECT_TRUE(stages.count("encoding") && stages.count("concept_layer") && stages.count("tree"));
+  EXPECT_GT(loss_updates, 5) << "progress streamed during the concept-layer stage";
+  EXPECT_EQ(done.encoded_features(), total_frames);
+  EXPECT_EQ(done.cached_features(), 0);
+  EXPECT_TRUE(done.metrics().count("val_step_accuracy"));
+  const std::string v1_version = done.model_version();
+
+  // 3. Activate.
+  {
+    v1::TrainerActivateRequest ar;
+    ar.set_model_version(v1_version);
+    v1::ModelInfo info;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 30000);
+    const grpc::Status st = trainer->Activate(&ctx, ar, &info);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_TRUE(info.active());
+  }
+
+  // 4. Predict from the frames of a held-out test episode (decision frames).
+  auto test_ep = sim::GenerateEpisode(kTask, sim::Split::kTest, 7);
+  ASSERT_TRUE(test_ep.ok());
+  const std::string episode_id = "test-episode-7";
+  std::vector<v1::Decision> decisions;
+  for (const auto& w : test_ep->windows) {
+    auto png = image::EncodeImage(w.frames[0]);
+    ASSERT_TRUE(png.ok());
+    v1::PredictRequest pr;
+    pr.set_task(kTask);
+    pr.set_episode_id(episode_id);
+    pr.set_step(w.step);
+    pr.set_expected_skill(w.skill);
+    pr.set_robot_id("panda-sim");
+    pr.mutable_frame()->set_image(*png);
+    pr.mutable_frame()->set_encoding(v1::IMAGE_ENCODING_PNG);
+    v1::Decision d;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 30000);
+    const grpc::Status st = policy->Predict(&ctx, pr, &d);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_EQ(d.model_version(), v1_version);
+    EXPECT_FALSE(d.skill().empty());
+    EXPECT_GT(d.path().steps_size(), 0);
+    decisions.push_back(d);
+  }
+
+  // 5. The stored decisions come back from an audit query, with their paths.
+  {
+    v1::AuditRequest ar;
+    ar.set_episode_id(episode_id);
+    ar.set_page_size(3);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 30000);
+    auto reader = store->Audit(&ctx, ar);
+    v1::AuditPage page;
+    std::vector<v1::Decision> got;
+    int pages = 0;
+    while (reader->Read(&page)) {
+      ++pages;
+      for (const auto& d : page.decisions()) got.push_back(d);
+    }
+    ASSERT_TRUE(reader->Finish().ok());
+    ASSERT_EQ(got.size(), decisions.size());
+    EXPECT_GE(pages, 2) << "paged";
+    for (size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].decision_id(), decisions[i].decision_id());
+      EXPECT_EQ(got[i].path().SerializeAsString(), decisions[i].path().SerializeAsString());
+    }
+  }
+
+  // 6. Intervene on one: flip the concept at its root node and see the new path.
+  const v1::Decision& d0 = decisions[1];
+  {
+    const auto& root = d0.path().steps(0);
+    v1::InterveneRequest ir;
+    ir.set_decision_id(d0.decision_id());
+    auto* e = ir.add_edits();
+    e->set_concept_name(root.concept_name());
+    e->set_copy(root.copy());
+    e->set_value(root.branch() == v1::BRANCH_LEFT ? 1.0 : 0.0);
+    ir.set_operator_id("test");
+    v1::Intervention iv;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    const grpc::Status st = policy->Intervene(&ctx, ir, &iv);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    ASSERT_GT(iv.new_path().steps_size(), 0);
+    EXPECT_NE(iv.new_path().steps(0).branch(), root.branch()) << "the edited root predicate flips";
+    v1::AuditRequest ar;
+    ar.set_episode_id(episode_id);
+    ar.set_intervened(1);
+    grpc::ClientContext c2;
+    SetDeadline(&c2, 10000);
+    auto reader = store->Audit(&c2, ar);
+    v1::AuditPage page;
+    int n = 0;
+    while (reader->Read(&page)) n += page.decisions_size();
+    ASSERT_TRUE(reader->Finish().ok());
+    EXPECT_EQ(n, 1);
+  }
+
+  // 7. Diagnose one against a skill it did not predict.
+  {
+    std::string other;
+    for (const auto& p : d0.leaf_distribution())
+      if (p.skill() != d0.skill()) {
+        other = p.skill();
+        break;
+      }
+    ASSERT_FALSE(other.empty());
+    v1::DiagnoseRequest dr;
+    dr.set_decision_id(d0.decision_id());
+    dr.set_expected_skill(other);
+    v1::Diagnosis dg;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    const grpc::Status st = policy->Diagnose(&ctx, dr, &dg);
+    if (st.error_code() == grpc::StatusCode::NOT_FOUND) {
+      GTEST_LOG_(INFO) << "no leaf predicts " << other << " (" << st.error_message() << ")";
+    } else {
+      ASSERT_TRUE(st.ok()) << st.error_message();
+      EXPECT_FALSE(dg.concept_name().empty());
+      EXPECT_GE(dg.shared_prefix(), 1);
+      EXPECT_NE(dg.taken(), dg.required());
+    }
+  }
+
+  // 8. A second job on the same frames reuses the feature cache.
+  tr.set_seed(2);
+  tr.set_history(false);
+  {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &job).ok());
+  }
+  updates.clear();
+  const v1::TrainingJob done2 = WatchToEnd(trainer.get(), job.job_id(), &updates);
+  ASSERT_EQ(done2.state(), v1::JOB_STATE_SUCCEEDED) << done2.error();
+  EXPECT_EQ(done2.cached_features(), total_frames);
+  EXPECT_EQ(done2.encoded_features(), 0);
+  const std::string v2_version = done2.model_version();
+  ASSERT_NE(v1_version, v2_version);
+
+  // 9. Switch models under load: no request may fail.
+  auto png = image::EncodeImage(test_ep->windows[0].frames[0]);
+  ASSERT_TRUE(png.ok());
+  std::atomic<bool> stop{false};
+  std::atomic<int> ok{0}, failed{0};
+  std::set<std::string> seen_versions;
+  std::mutex mu;
+  std::vector<std::thread> clients;
+  for (int t = 0; t < 3; ++t) {
+    clients.emplace_back([&, t] {
+      auto p = v1::PolicyService::NewStub(MakeChannel(stack_->Address("policy")));
+      while (!stop) {
+        v1::PredictRequest pr;
+        pr.set_task(kTask);
+        pr.set_episode_id("load-" + std::to_string(t));
+        pr.mutable_frame()->set_image(*png);
+        pr.mutable_frame()->set_encoding(v1::IMAGE_ENCODING_PNG);
+        v1::Decision d;
+        grpc::ClientContext ctx;
+        SetDeadline(&ctx, 30000);
+        if (p->Predict(&ctx, pr, &d).ok()) {
+          ++ok;
+          std::lock_guard<std::mutex> lock(mu);
+          seen_versions.insert(d.model_version());
+        } else {
+          ++failed;
+        }
+      }
+    });
+  }
+  for (int i = 0; i < 6; ++i) {
+    v1::TrainerActivateRequest ar;
+    ar.set_model_version(i % 2 == 0 ? v2_version : v1_version);
+    v1::ModelInfo info;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 30000);
+    EXPECT_TRUE(trainer->Activate(&ctx, ar, &info).ok());
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  }
+  stop = true;
+  for (auto& c : clients) c.join();
+  EXPECT_EQ(failed.load(), 0);
+  EXPECT_GT(ok.load(), 10);
+  EXPECT_EQ(seen_versions.size(), 2u) << "both versions served during the switches";
+}
+
+}  // namespace
+}  // namespace concepttree

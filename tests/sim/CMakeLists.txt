@@ -1,0 +1,7 @@
+ct_add_test(NAME sim_state_test SOURCES state_test.cc LIBS ct_sim LABELS unit)
+ct_add_test(NAME sim_render_test SOURCES render_test.cc LIBS ct_sim ct_image opencv_core LABELS unit)
+ct_add_test(NAME sim_episode_test SOURCES episode_test.cc LIBS ct_sim ct_image ct_util nlohmann_json::nlohmann_json LABELS unit)
+if(TARGET ctree)
+  add_test(NAME ctree_cli_sim_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ctree>)
+  set_tests_properties(ctree_cli_sim_test PROPERTIES LABELS "cli")
+endif()

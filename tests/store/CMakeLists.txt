@@ -1,0 +1,13 @@
+if(NOT TARGET ct_store)
+  return()
+endif()
+ct_add_test(NAME store_test
+  SOURCES database_test.cc schema_test.cc sha256_test.cc store_test.cc episode_import_test.cc
+  LIBS ct_store ct_model ct_tree ct_sim ct_image ct_util nlohmann_json::nlohmann_json
+  LABELS "unit")
+if(TARGET ct_store_service)
+  ct_add_test(NAME store_service_test
+    SOURCES store_service_test.cc
+    LIBS ct_store_service ct_store ct_model ct_tree ct_sim ct_image ct_util
+    LABELS "service")
+endif()

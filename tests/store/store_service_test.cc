@@ -1,0 +1,255 @@
+// The store service in process: a real gRPC server on 127.0.0.1:0 over a Store on a
+// temporary file, called through the generated stub.
+#include "services/store/store_service.h"
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "services/common/server.h"
+#include "tests/store/sim_episode_util.h"
+#include "tests/store/store_test_util.h"
+
+namespace concepttree::services {
+namespace {
+
+using ::testing::ElementsAre;
+using ::testing::HasSubstr;
+using store::testing::FakePng;
+using store::testing::SampleModel;
+using store::testing::Step;
+using store::testing::Ts;
+
+class StoreServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    store::StoreOptions so;
+    so.database.path = dir_.file("store.db");
+    auto s = store::Store::Open(so);
+    ASSERT_TRUE(s.ok()) << s.status();
+    store_ = *std::move(s);
+    StoreServiceOptions svc;
+    svc.import_root = dir_.file("imports");
+    impl_ = std::make_unique<StoreServiceImpl>(store_.get(), svc);
+    ServerOptions opt;
+    opt.name = "store";
+    opt.listen_address = "127.0.0.1:0";
+    opt.log_requests = false;
+    opt.health_names = {"concepttree.v1.StoreService"};
+    auto host = ServiceHost::BuildAndStart(opt, {impl_.get()});
+    ASSERT_TRUE(host.ok()) << host.status();
+    host_ = *std::move(host);
+    channel_ = MakeChannel(host_->address());
+    stub_ = v1::StoreService::NewStub(channel_);
+  }
+  void TearDown() override {
+    if (host_) host_->Shutdown();
+  }
+
+  std::unique_ptr<grpc::ClientContext> Ctx() {
+    auto c = std::make_unique<grpc::ClientContext>();
+    SetDeadline(c.get(), 10000);
+    return c;
+  }
+
+  store::testing::TempDir dir_;
+  std::unique_ptr<store::Store> store_;
+  std::unique_ptr<StoreServiceImpl> impl_;
+  std::unique_ptr<ServiceHost> host_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::StoreService::Stub> stub_;
+};
+
+TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
+  v1::PutConceptSetRequest pcs;
+  pcs.mutable_concept_set()->set_task("fruits-snacks");
+  pcs.mutable_concept_set()->add_concepts()->set_name("door_open");
+  v1::ConceptSet cs;
+  ASSERT_TRUE(stub_->PutConceptSet(Ctx().get(), pcs, &cs).ok());
+  EXPECT_EQ(cs.version(), 1);
+
+  v1::ConceptSetRef ref;
+  ref.set_task("fruits-snacks");
+  ASSERT_TRUE(stub_->FreezeConceptSet(Ctx().get(), ref, &cs).ok());
+  EXPECT_TRUE(cs.frozen());
+  ref.set_version(9);
+  grpc::Status s = stub_->GetConceptSet(Ctx().get(), ref, &cs);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_THAT(s.error_message(), HasSubstr("version 9 not found"));
+
+  pcs.mutable_concept_set()->set_task("");
+  s = stub_->PutConceptSet(Ctx().get(), pcs, &cs);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("concept_set.task"));
+
+  v1::ListTasksResponse tasks;
+  ASSERT_TRUE(stub_->ListTasks(Ctx().get(), v1::ListTasksRequest(), &tasks).ok());
+  EXPECT_THAT(tasks.tasks(), ElementsAre("fruits-snacks"));
+
+  v1::Episode ep;
+  ep.set_episode_id("ep-1");
+  ep.set_task("fruits-snacks");
+  v1::Episode ep_out;
+  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
+  EXPECT_EQ(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+
+  v1::Frame f;
+  f.set_episode_id("ep-1");
+  f.set_encoding(v1::IMAGE_ENCODING_PNG);
+  f.set_image(FakePng("pixels"));
+  v1::Frame stored;
+  ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &stored).ok());
+  EXPECT_GT(stored.frame_id(), 0);
+  v1::GetFrameRequest gf;
+  gf.set_frame_id(stored.frame_id());
+  v1::Frame back;
+  ASSERT_TRUE(stub_->GetFrame(Ctx().get(), gf, &back).ok());
+  EXPECT_EQ(back.image(), f.image());
+  gf.set_frame_id(999);
+  EXPECT_EQ(stub_->GetFrame(Ctx().get(), gf, &back).error_code(), grpc::StatusCode::NOT_FOUND);
+
+  v1::PutModelRequest pm;
+  *pm.mutable_model() = SampleModel();
+  pm.set_activate(true);
+  v1::ModelInfo info;
+  ASSERT_TRUE(stub_->PutModel(Ctx().get(), pm, &info).ok());
+  EXPECT_EQ(info.model_version(), "fruits-snacks-1");
+  EXPECT_TRUE(info.active());
+  v1::GetModelRequest gm;
+  gm.set_task("fruits-snacks");  // no version: the task's active model
+  v1::GetModelResponse model;
+  ASSERT_TRUE(stub_->GetModel(Ctx().get(), gm, &model).ok());
+  EXPECT_EQ(model.model().model_version(), "fruits-snacks-1");
+  gm.set_task("cola");
+  EXPECT_EQ(stub_->GetModel(Ctx().get(), gm, &model).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(stub_->GetModel(Ctx().get(), v1::GetModelRequest(), &model).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  v1::PutModelRequest no_model;
+  EXPECT_EQ(stub_->PutModel(Ctx().get(), no_model, &info).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+
+  v1::GetDecisionRequest gd;
+  gd.set_decision_id("nope");
+  v1::Decision d;
+  EXPECT_EQ(stub_->GetDecision(Ctx().get(), gd, &d).error_code(), grpc::StatusCode::NOT_FOUND);
+  v1::Intervention iv;
+  iv.set_decision_id("nope");
+  iv.add_edits()->set_concept_name("door_open");
+  v1::Intervention iv_out;
+  s = stub_->PutIntervention(Ctx().get(), iv, &iv_out);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(s.error_message(), HasSubstr("decision 'nope' does not exist"));
+
+  v1::ImportEpisodeRequest imp;
+  imp.set_path("/etc");
+  EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &ep_out).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  imp.set_path(dir_.file("imports/../store.db.frames"));  // escapes the root through ".."
+  EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &ep_out).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
+  const std::string dir = dir_.file("imports/cola/train_000");
+  store::testing::WriteSmallEpisode(dir);
+  v1::ImportEpisodeRequest imp;
+  imp.set_path(dir);
+  imp.set_robot_id("panda-sim");
+  v1::Episode ep;
+  const grpc::Status s = stub_->ImportEpisode(Ctx().get(), imp, &ep);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(ep.episode_id(), "fruits-snacks-train_000");
+  EXPECT_EQ(ep.num_frames(), 2 * store::testing::kPerWindow);
+  v1::ListLabelsRequest lr;
+  lr.set_episode_id(ep.episode_id());
+  lr.set_annotator("sim-vlm");
+  v1::ListLabelsResponse labels;
+  ASSERT_TRUE(stub_->ListLabels(Ctx().get(), lr, &labels).ok());
+  EXPECT_GT(labels.labels_size(), 0);
+  v1::Episode again;
+  EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &again).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+  imp.set_path(dir_.file("imports/missing"));
+  EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &again).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(StoreServiceTest, AuditAndListFramesStream) {
+  v1::PutModelRequest pm;
+  *pm.mutable_model() = SampleModel();
+  v1::ModelInfo info;
+  ASSERT_TRUE(stub_->PutModel(Ctx().get(), pm, &info).ok());
+  v1::Episode ep;
+  ep.set_episode_id("ep-1");
+  ep.set_task("fruits-snacks");
+  v1::Episode ep_out;
+  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
+  for (int i = 0; i < 7; ++i) {
+    v1::Frame f;
+    f.set_episode_id("ep-1");
+    f.set_sequence(i);
+    f.set_window_index(i % 3);
+    f.set_encoding(v1::IMAGE_ENCODING_PNG);
+    f.set_image(FakePng(std::to_string(i)));
+    v1::Frame out;
+    ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &out).ok());
+  }
+  for (int i = 0; i < 7; ++i) {
+    v1::Decision d;
+    d.set_decision_id("d" + std::to_string(i));
+    d.set_model_version(info.model_version());
+    d.set_episode_id("ep-1");
+    d.set_skill(i % 2 ? "open(fridge)" : "close(fridge)");
+    *d.mutable_path()->add_steps() = Step(0, i < 3 ? "door_open" : "mango_in_hand", 0.5, 0.7);
+    *d.mutable_time() = Ts(1000 + i);
+    v1::Decision out;
+    ASSERT_TRUE(stub_->PutDecision(Ctx().get(), d, &out).ok());
+  }
+
+  v1::AuditRequest q;
+  q.set_page_size(2);
+  q.set_concept_on_path("mango_in_hand");
+  auto ctx = Ctx();
+  auto reader = stub_->Audit(ctx.get(), q);
+  v1::AuditPage page;
+  std::vector<std::string> ids;
+  std::vector<int> sizes;
+  bool last = false;
+  while (reader->Read(&page)) {
+    EXPECT_FALSE(last);
+    last = page.last();
+    sizes.push_back(page.decisions_size());
+    for (const auto& d : page.decisions()) ids.push_back(d.decision_id());
+  }
+  ASSERT_TRUE(reader->Finish().ok());
+  EXPECT_TRUE(last);
+  EXPECT_THAT(ids, ElementsAre("d3", "d4", "d5", "d6"));
+  EXPECT_THAT(sizes, ElementsAre(2, 2));
+
+  q.set_intervened(7);
+  auto bad_ctx = Ctx();
+  auto bad = stub_->Audit(bad_ctx.get(), q);
+  while (bad->Read(&page)) {
+  }
+  grpc::Status s = bad->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("audit.intervened"));
+
+  v1::ListFramesRequest lf;
+  lf.set_episode_id("ep-1");
+  lf.set_decision_frames_only(true);
+  lf.set_with_images(true);
+  auto fctx = Ctx();
+  auto frames = stub_->ListFrames(fctx.get(), lf);
+  v1::Frame f;
+  std::vector<int64_t> seqs;
+  while (frames->Read(&f)) {
+    EXPECT_EQ(f.image(), FakePng(std::to_string(f.sequence())));
+    seqs.push_back(f.sequence());
+  }
+  ASSERT_TRUE(frames->Finish().ok());
+  EXPECT_THAT(seqs, ElementsAre(0, 3, 6));
+
+  lf.set_episode_id("nope");
+  auto nctx = Ctx();
+  auto none = stub_->ListFrames(nctx.get(), lf);
+  while (none->Read(&f)) {
+  }
+  EXPECT_EQ(none->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+}  // namespace
+}  // namespace concepttree::services
