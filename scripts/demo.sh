@@ -1,28 +1,117 @@
 #!/usr/bin/env bash
-# The main job, end to end on the embedded default (the simulated kitchen).
+# The main job, end to end on the embedded default (the simulated kitchen):
+#   set-up + build -> start the stack and the simulated Panda controller -> record
+#   training episodes (simulated VLM labels) -> import -> train over RPC (progress bar)
+#   -> activate -> evaluation episodes closed-loop through the gateway (the paper's
+#   protocol) -> completion-rate table -> report folder (rendered tree, every step's
+#   decision path, one diagnosed-and-intervened wrong decision, audit summary).
 #
-# Until the simulator, the services and the robot gateway land, this runs the offline
-# part that exists: set-up, build, then the sklearn-identical tree on a generated
-# history-expanded concept dataset: fit, a decision path, a diagnosis + intervention,
-# and the tree rendered to SVG, written to a report folder.
+#   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo]
 #
-# When the gateway lands it will: start the stack and the simulated Panda controller,
-# record training episodes through the camera path, label them with the simulated VLM,
-# train over RPC, activate the model, run evaluation episodes closed-loop and print the
-# completion-rate table (see README.md).
+# Every process it starts is stopped on exit, Ctrl-C or failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=${1:-out/demo}
-scripts/setup.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-cmake --build build --target ctree
-mkdir -p "$out"
-/usr/bin/python3 tests/tree/sklearn_reference.py --out "$out/data" >/dev/null
-ctree=build/bin/ctree
-$ctree tree fit --data "$out/data/case_7.csv" --label label --history --out "$out/model.pb"
-$ctree tree export --model "$out/model.pb" --format text | tee "$out/tree.txt"
-$ctree tree export --model "$out/model.pb" --format dot --out "$out/tree.svg" || echo "(graphviz missing: no SVG)"
-$ctree tree explain --model "$out/model.pb" --data "$out/data/case_7_test.csv" --row 0 | tee "$out/explain.txt"
-$ctree tree diagnose --model "$out/model.pb" --data "$out/data/case_7_test.csv" --row 0 --expected skill_03 \
-  | tee "$out/diagnose.txt" || true
-echo "report written to $out/"
+
+tasks=(heat-bread)
+quick=0
+out=out/demo
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --task) tasks=("$2"); shift 2 ;;
+    --all) tasks=(fruits-snacks heat-bread cola coffee); shift ;;
+    --quick) quick=1; shift ;;
+    --out) out=$2; shift 2 ;;
+    -h|--help) sed -n 2,12p "$0"; exit 0 ;;
+    *) echo "demo.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+if [[ $quick == 1 ]]; then train_eps=2; eval_eps=2; steps=300; else train_eps=5; eval_eps=5; steps=1000; fi
+
+build=${CT_DEMO_BUILD_DIR:-build}
+if [[ ${CT_DEMO_NO_BUILD:-0} != 1 ]]; then
+  scripts/setup.sh
+  cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake --build "$build" --target ctree store_service concept_service policy_service ingest_service \
+    trainer_service gateway_service sim_controller
+fi
+
+ctree=$build/bin/ctree
+data=$out/var
+rm -rf "$out"
+mkdir -p "$out/report"
+# Ports from a base that is unlikely to clash with a stack already running on the defaults.
+base=${CT_DEMO_BASE_PORT:-51051}
+sim_pid=""
+cleanup() {
+  set +e
+  [[ -n $sim_pid ]] && kill "$sim_pid" 2>/dev/null && wait "$sim_pid" 2>/dev/null
+  $ctree stack down --data "$data" >/dev/null 2>&1
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+echo "== starting the stack"
+$ctree stack up --data "$data" --base-port "$base"
+A=(--data "$data")
+
+printf '%-14s %-8s %-10s %-10s %s\n' task history cr_mean cr_std episodes > "$out/report/completion_rates.txt"
+for task in "${tasks[@]}"; do
+  echo "== $task: recording $train_eps training episodes (simulated kitchen, simulated VLM labels)"
+  $ctree sim record --task "$task" --episodes "$train_eps" --split train --seed 0 --out "$data/episodes/$task"
+  $ctree store import "${A[@]}" "$data"/episodes/"$task"/*
+
+  echo "== $task: training over RPC"
+  $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate | tee "$out/report/$task.training.txt"
+
+  echo "== $task: $eval_eps evaluation episodes closed-loop through the gateway (test variation)"
+  $ctree export "${A[@]}" --task "$task" --format text > "$out/report/$task.tree.txt"
+  $ctree export "${A[@]}" --task "$task" --format dot --out "$out/report/$task.tree.svg" \
+    || $ctree export "${A[@]}" --task "$task" --format dot --out "$out/report/$task.tree.dot"
+  robot="panda-sim-$task"
+  "$build"/bin/sim_controller --gateway "127.0.0.1:$((base + 5))" --ingest "127.0.0.1:$base" --robot "$robot" \
+    --task "$task" --split test --fps 100 --idle_fps 5 > "$data/logs/sim_controller_$task.log" 2>&1 &
+  sim_pid=$!
+  for i in $(seq 1 50); do
+    $ctree robots "${A[@]}" 2>/dev/null | grep -q "^$robot .*yes" && break
+    sleep 0.2
+  done
+  crs=()
+  for e in $(seq 1 "$eval_eps"); do
+    id="$task-eval-$e"
+    $ctree episode run "${A[@]}" --task "$task" --robot "$robot" --mode evaluation --episode-id "$id" \
+      | tee "$out/report/$id.txt"
+    crs+=("$(grep -o 'completion rate: [0-9.]*' "$out/report/$id.txt" | awk '{print $3}')")
+    $ctree audit "${A[@]}" --episode "$id" --paths > "$out/report/$id.decisions.txt"
+  done
+  kill "$sim_pid" 2>/dev/null; wait "$sim_pid" 2>/dev/null || true; sim_pid=""
+  /usr/bin/python3 - "$task" "${crs[@]}" >> "$out/report/completion_rates.txt" <<'PY'
+import statistics, sys
+task, crs = sys.argv[1], [float(x) for x in sys.argv[2:]]
+print(f"{task:<14} {'yes':<8} {statistics.mean(crs):<10.3f} {statistics.pstdev(crs):<10.3f} {len(crs)}")
+PY
+
+  echo "== $task: diagnosing and intervening on one wrong decision"
+  wrong=$($ctree audit "${A[@]}" --mismatch --limit 50 | awk -v t="$task-eval" '$2 ~ t {print $1; exit}')
+  if [[ -n $wrong ]]; then
+    $ctree diagnose "${A[@]}" "$wrong" | tee "$out/report/$task.diagnosis.txt"
+    edit=$(grep -o -- '--set [^ ]*' "$out/report/$task.diagnosis.txt" | head -1 | cut -d' ' -f2)
+    $ctree intervene "${A[@]}" "$wrong" --set "$edit" --operator demo | tee "$out/report/$task.intervention.txt"
+  else
+    echo "no wrong decision in the evaluation episodes of $task" | tee "$out/report/$task.diagnosis.txt"
+  fi
+done
+
+$ctree audit "${A[@]}" --limit 100000 > "$out/report/audit.txt"
+$ctree audit "${A[@]}" --mismatch --limit 100000 > "$out/report/audit_mismatches.txt"
+{
+  echo "decisions: $(tail -1 "$out/report/audit.txt")"
+  echo "mismatches: $(tail -1 "$out/report/audit_mismatches.txt")"
+  $ctree models list "${A[@]}"
+} > "$out/report/audit_summary.txt"
+
+echo
+echo "== completion rate (ConceptTree with history, evaluation protocol: a wrong prediction is recorded, the expert skill executed)"
+cat "$out/report/completion_rates.txt"
+echo
+echo "report: $out/report/ (trees, per-episode decision paths, diagnosis + intervention, audit summary)"

@@ -1,0 +1,668 @@
+// results.json and report.md of an experiment, and WriteOutputs (which also draws the plots
+// and renders the trees).
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/experiment/experiment.h"
+#include "common/experiment/paper.h"
+#include "common/metrics/episode_metrics.h"
+#include "common/tree/export.h"
+#include "common/util/csv.h"
+#include "common/util/status_macros.h"
+
+namespace concepttree::experiment {
+namespace {
+
+using nlohmann::json;
+
+std::optional<metrics::MeanStd> MS(const PerSeed& v) {
+  std::vector<double> f;
+  for (double x : v)
+    if (std::isfinite(x)) f.push_back(x);
+  auto r = metrics::ComputeMeanStd(f);
+  if (!r.ok()) return std::nullopt;
+  return *r;
+}
+
+json MSJson(const PerSeed& v) {
+  auto s = MS(v);
+  if (!s) return nullptr;
+  return json{{"mean", s->mean}, {"std", s->std}};
+}
+
+json Finite(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+json SeedsJson(const PerSeed& v) {
+  json a = json::array();
+  for (double x : v) a.push_back(Finite(x));
+  return a;
+}
+
+std::string TaskName(const ExperimentResults& r, const std::string& id) {
+  for (const auto& t : r.tasks)
+    if (t.id == id) return t.name;
+  return id;
+}
+
+const TaskInfo* FindTask(const ExperimentResults& r, const std::string& id) {
+  for (const auto& t : r.tasks)
+    if (t.id == id) return &t;
+  return nullptr;
+}
+
+// The paper's name for our method rows.
+std::string PaperMethodName(const std::string& m) {
+  if (m == kLabelFreeCbm) return "Label-free CBM";
+  if (m == kVlgCbm) return "VLG-CBM";
+  return m;
+}
+
+const MethodResult* FindMethod(const ExperimentResults& r, const std::string& task, const std::string& m, bool h) {
+  for (const auto& x : r.methods)
+    if (x.task == task && x.method == m && x.history == h) return &x;
+  return nullptr;
+}
+
+// Best depth per λ (highest mean CR; ties: the shallower depth).
+struct LambdaBest {
+  double lambda = 0;
+  int depth = 0;
+  metrics::MeanStd cr;
+};
+std::vector<LambdaBest> BestDepths(const ExperimentResults& r, const std::string& task) {
+  std::map<double, LambdaBest> best;
+  for (const auto& p : r.lambda) {
+    if (p.task != task) continue;
+    auto s = MS(p.cr);
+    if (!s) continue;
+    auto it = best.find(p.lambda);
+    if (it == best.end() || s->mean > it->second.cr.mean + 1e-12 ||
+        (std::abs(s->mean - it->second.cr.mean) <= 1e-12 && p.depth < it->second.depth))
+      best[p.lambda] = {p.lambda, p.depth, *s};
+  }
+  std::vector<LambdaBest> out;
+  for (auto& [l, b] : best) out.push_back(b);
+  return out;
+}
+
+std::string Pct(const std::optional<metrics::MeanStd>& s) {
+  if (!s) return "—";
+  return absl::StrFormat("%.2f ± %.2f", 100 * s->mean, 100 * s->std);
+}
+std::string Num(const std::optional<metrics::MeanStd>& s, int decimals = 2) {
+  if (!s) return "—";
+  return absl::StrFormat("%.*f ± %.*f", decimals, s->mean, decimals, s->std);
+}
+std::string PaperPct(const std::optional<PaperValue>& p) {
+  if (!p) return "";
+  return absl::StrFormat(" (%.2f ± %.2f)", p->mean, p->std);
+}
+std::string PaperNum(const PaperValue& p, int decimals = 2) {
+  return absl::StrFormat(" (%.*f ± %.*f)", decimals, p.mean, decimals, p.std);
+}
+std::string Frac(int a, int b) {
+  if (b <= 0) return "—";
+  return absl::StrFormat("%d / %d = %.1f%%", a, b, 100.0 * a / b);
+}
+
+}  // namespace
+
+std::string ResultsJson(const ExperimentResults& r) {
+  const ExperimentOptions& o = r.options;
+  json j;
+  json cfg = {{"preset", o.preset},
+              {"quick", o.quick},
+              {"tasks", o.tasks},
+              {"seeds", o.seeds},
+              {"train_episodes", o.data.train_episodes},
+              {"test_episodes_override", o.data.test_episodes},
+              {"frame_stride", o.data.frame_stride},
+              {"concept_steps", o.concept_steps},
+              {"main_depth", o.main_depth},
+              {"depths", o.depths},
+              {"lambdas", o.lambdas},
+              {"lambda_depths", {o.lambda_depth_min, o.lambda_depth_max}},
+              {"linear_path_points", o.linear_path_points},
+              {"linear_max_rows", o.linear_max_rows},
+              {"encoder", {{"id", r.encoder_id}, {"version", r.encoder_version}}},
+              {"episodes_shared_across_seeds", true},
+              {"train_sim_seeds_from", o.data.train_seed_base},
+              {"test_sim_seeds_from", o.data.test_seed_base},
+              {"data", "simulated (ct_sim): frames, VLM labels (sim-vlm-v1), similarity scores (sim-clip-v1)"},
+              {"command", o.command_line},
+              {"wall_seconds", r.wall_seconds},
+              {"cr_unit", "fraction in [0, 1]; paper_* values converted from the paper's percent"}};
+  j["experiment"] = cfg;
+  json tasks = json::array();
+  for (const auto& t : r.tasks)
+    tasks.push_back({{"id", t.id},
+                     {"name", t.name},
+                     {"concepts", t.concepts},
+                     {"skills", t.classes},
+                     {"steps", t.num_steps},
+                     {"lambda", t.lambda},
+                     {"train_episodes", t.train_episodes},
+                     {"train_frames", t.train_frames},
+                     {"frames_per_window", t.frames_per_window},
+                     {"test_episodes", t.test_episodes},
+                     {"test_steps", t.test_steps},
+                     {"data_seconds", t.data_seconds},
+                     {"render_seconds", t.render_seconds},
+                     {"encode_seconds", t.encode_seconds},
+                     {"method_seconds", t.method_seconds}});
+  j["tasks"] = tasks;
+
+  json rows = json::array();
+  for (const auto& m : r.methods) {
+    auto cr = MS(m.cr);
+    auto sa = MS(m.step_accuracy);
+    json row = {{"task", m.task},
+                {"method", m.method},
+                {"history", m.history},
+                {"cr_mean", cr ? json(cr->mean) : json(nullptr)},
+                {"cr_std", cr ? json(cr->std) : json(nullptr)},
+                {"seeds", static_cast<int>(m.cr.size())},
+                {"step_accuracy", sa ? json(sa->mean) : json(nullptr)},
+                {"step_accuracy_std", sa ? json(sa->std) : json(nullptr)},
+                {"cr_per_seed", SeedsJson(m.cr)}};
+    if (!m.lambda.empty()) {
+      row["linear_lambda_per_seed"] = SeedsJson(m.lambda);
+      row["linear_nonzero_weights_per_seed"] = SeedsJson(m.nonzero_weights);
+    }
+    if (auto p = PaperMainResult(PaperMethodName(m.method), m.history, m.task)) {
+      row["paper_cr_mean"] = p->mean / 100;
+      row["paper_cr_std"] = p->std / 100;
+    }
+    rows.push_back(row);
+  }
+  j["rows"] = rows;
+
+  json ab;
+  json settings = json::array();
+  for (const auto& s : r.settings)
+    settings.push_back({{"task", s.task},
+                        {"setting", s.setting},
+                        {"cr", MSJson(s.cr)},
+                        {"used_concepts", MSJson(s.used_concepts)},
+                        {"internal_nodes", MSJson(s.internal_nodes)},
+                        {"leaves", MSJson(s.leaves)},
+                        {"path_length", MSJson(s.path_length)},
+                        {"cr_per_seed", SeedsJson(s.cr)}});
+  ab["settings"] = settings;
+  json depth = json::array();
+  for (const auto& p : r.depth)
+    depth.push_back({{"task", p.task},
+                     {"history", p.history},
+                     {"depth", p.depth},
+                     {"cr", MSJson(p.cr)},
+                     {"step_accuracy", MSJson(p.step_accuracy)},
+                     {"used_concepts", MSJson(p.used_concepts)},
+                     {"internal_nodes", MSJson(p.internal_nodes)},
+                     {"leaves", MSJson(p.leaves)},
+                     {"path_length", MSJson(p.path_length)}});
+  ab["depth"] = depth;
+  json lam = json::array();
+  for (const auto& p : r.lambda)
+    lam.push_back({{"task", p.task}, {"lambda", p.lambda}, {"depth", p.depth}, {"cr", MSJson(p.cr)}});
+  ab["lambda"] = lam;
+  json best = json::array();
+  for (const auto& t : r.tasks)
+    for (const LambdaBest& b : BestDepths(r, t.id)) {
+      json e = {{"task", t.id},
+                {"lambda", b.lambda},
+                {"best_depth", b.depth},
+                {"cr", {{"mean", b.cr.mean}, {"std", b.cr.std}}}};
+      if (auto p = PaperSkillLossResult(b.lambda, t.id))
+        e["paper"] = {{"cr_mean", p->mean / 100}, {"cr_std", p->std / 100}, {"best_depth", p->depth}};
+      best.push_back(e);
+    }
+  ab["lambda_best_depth"] = best;
+  j["ablations"] = ab;
+
+  json interp;
+  json tvl = json::array();
+  for (const auto& x : r.interpretability) {
+    json e = {{"task", x.task},
+              {"history", x.history},
+              {"tree", {{"uc", MSJson(x.tree_uc)}, {"in", MSJson(x.tree_in)}, {"apl", MSJson(x.tree_apl)}}},
+              {"linear", {{"uc", MSJson(x.linear_uc)}, {"nzw", MSJson(x.linear_nzw)}, {"cps", MSJson(x.linear_cps)}}}};
+    if (auto p = PaperInterpretabilityFor(x.task); p && x.history) {
+      auto pv = [](const PaperValue& v) { return json{{"mean", v.mean}, {"std", v.std}}; };
+      e["paper"] = {{"tree", {{"uc", pv(p->tree_uc)}, {"in", pv(p->tree_in)}, {"apl", pv(p->tree_apl)}}},
+                    {"linear", {{"uc", pv(p->linear_uc)}, {"nzw", pv(p->linear_nzw)}, {"cps", pv(p->linear_cps)}}}};
+    }
+    tvl.push_back(e);
+  }
+  interp["tree_vs_linear"] = tvl;
+  json imp = json::array();
+  for (const auto& x : r.importance) {
+    const TaskInfo* t = FindTask(r, x.task);
+    json cs = json::array();
+    for (size_t k = 0; k < x.tree_importance.size(); ++k)
+      cs.push_back({{"concept", t ? t->concepts[k] : std::to_string(k)},
+                    {"importance", MSJson(x.tree_importance[k])},
+                    {"linear_abs_weight", MSJson(x.linear_weight[k])}});
+    imp.push_back({{"task", x.task}, {"history", x.history}, {"concepts", cs}});
+  }
+  interp["concept_importance"] = imp;
+  json cacc = json::array();
+  for (const auto& x : r.concept_accuracy) {
+    const TaskInfo* t = FindTask(r, x.task);
+    json cs = json::array();
+    for (size_t k = 0; k < x.test_accuracy.size(); ++k)
+      cs.push_back({{"concept", t ? t->concepts[k] : std::to_string(k)},
+                    {"test_accuracy_vs_truth", MSJson(x.test_accuracy[k])},
+                    {"test_true_fraction", x.test_true_fraction[k]},
+                    {"train_accuracy_vs_vlm_label", MSJson(x.train_label_accuracy[k])}});
+    cacc.push_back({{"task", x.task}, {"concepts", cs}});
+  }
+  interp["concept_layer_accuracy"] = cacc;
+  j["interpretability"] = interp;
+
+  json iv;
+  json per = json::array();
+  int te = 0, tf = 0, td = 0, ta = 0;
+  json cases = json::array();
+  for (const auto& x : r.interventions) {
+    per.push_back({{"task", x.task},
+                   {"history", x.history},
+                   {"errors", x.errors},
+                   {"diagnosed", x.diagnosed},
+                   {"fixed", x.fixed},
+                   {"edit_agrees_with_truth", x.truth_agrees},
+                   {"fix_rate", x.errors > 0 ? json(static_cast<double>(x.fixed) / x.errors) : json(nullptr)},
+                   {"fix_rate_over_seeds", MSJson(x.fix_rate)}});
+    te += x.errors;
+    tf += x.fixed;
+    td += x.diagnosed;
+    ta += x.truth_agrees;
+    for (const auto& [seed, c] : x.cases)
+      cases.push_back({{"task", x.task},
+                       {"history", x.history},
+                       {"seed", seed},
+                       {"episode", c.episode},
+                       {"step", c.step},
+                       {"expected", c.expected},
+                       {"predicted", c.predicted},
+                       {"diagnosed", c.diagnosed},
+                       {"concept", c.concept_name},
+                       {"history_copy", c.is_history},
+                       {"value", c.value},
+                       {"threshold", c.threshold},
+                       {"suggested", c.suggested},
+                       {"after", c.after},
+                       {"fixed", c.fixed},
+                       {"truth", c.truth},
+                       {"edit_agrees_with_truth", c.truth_agrees}});
+  }
+  iv["per_task"] = per;
+  iv["total"] = {{"errors", te},
+                 {"diagnosed", td},
+                 {"fixed", tf},
+                 {"edit_agrees_with_truth", ta},
+                 {"fix_rate", te > 0 ? json(static_cast<double>(tf) / te) : json(nullptr)}};
+  iv["cases"] = cases;
+  j["interventions"] = iv;
+  return j.dump(1);
+}
+
+std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::string>& notes) {
+  const ExperimentOptions& o = r.options;
+  std::string md;
+  auto add = [&](const std::string& s) { absl::StrAppend(&md, s, "\n"); };
+  add("# ConceptTree experiments on the simulated kitchen");
+  add("");
+  add(absl::StrCat("Command: `", o.command_line.empty() ? "(library call)" : o.command_line, "`  "));
+  add(absl::StrCat("Preset: **", o.preset, "**, ", o.seeds, " seeds, wall time ",
+                   absl::StrFormat("%.1f", r.wall_seconds), " s. Encoder: ", r.encoder_id, " (", r.encoder_version,
+                   ")."));
+  add("");
+  add("Everything here is **simulated**: frames from the simulator (`common/sim`), concept labels from the simulated "
+      "VLM annotator, similarity scores from the simulated CLIP-like annotator. The paper's numbers (in parentheses) "
+      "come from a real Franka Panda with ResNet-18 features and GPT labels; they are the shape to compare against, "
+      "not a target.");
+  add("");
+  add(absl::StrCat("Protocol: ", o.data.train_episodes,
+                   " training episodes per task (simulator train split, seeds from ", o.data.train_seed_base,
+                   "), the test episodes below (test split: unseen distractors, placements, lighting), the expert "
+                   "skill executed after every decision (a wrong prediction is recorded, the episode goes on); CR = "
+                   "longest correct prefix / T, mean over test episodes, then mean ± population std over seeds. The "
+                   "episodes are shared by all seeds; seed s sets the concept layer's initialisation and minibatches, "
+                   "the tree's random_state and the SAGA shuffling."));
+  add("");
+  add("| Task | concepts | skills | steps | training frames (per window) | test episodes | λ | data s | methods s |");
+  add("|---|---|---|---|---|---|---|---|---|");
+  for (const auto& t : r.tasks)
+    add(absl::StrFormat("| %s | %d | %d | %d | %d (%d) | %d | %g | %.1f | %.1f |", t.name, t.num_concepts,
+                        t.num_skills, t.num_steps, t.train_frames, t.frames_per_window, t.test_episodes, t.lambda,
+                        t.data_seconds, t.method_seconds));
+  add("");
+
+  // ---- Table 1.
+  add("## 1. Completion rate (Table 1 analogue)");
+  add("");
+  add(absl::StrCat("CR in %, mean ± std over ", o.seeds, " seeds; the paper's value in parentheses. ConceptTree at max "
+                   "depth ", o.main_depth, "."));
+  add("");
+  std::string head = "| | Method |";
+  std::string sep = "|---|---|";
+  for (const auto& t : r.tasks) {
+    absl::StrAppend(&head, " ", t.name, " |");
+    absl::StrAppend(&sep, "---|");
+  }
+  add(head);
+  add(sep);
+  for (bool h : {false, true}) {
+    std::string row = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | VLM Policy |");
+    for (const auto& t : r.tasks)
+      absl::StrAppend(&row, " not run", PaperPct(PaperMainResult("VLM Policy", h, t.id)), " |");
+    add(row);
+    for (const std::string& m : MethodNames()) {
+      std::string line = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | ", m, " |");
+      for (const auto& t : r.tasks) {
+        const MethodResult* x = FindMethod(r, t.id, m, h);
+        absl::StrAppend(&line, " ", x ? Pct(MS(x->cr)) : "—", PaperPct(PaperMainResult(PaperMethodName(m), h, t.id)),
+                        " |");
+      }
+      add(line);
+    }
+  }
+  add("");
+  add("Step accuracy (% of all test decisions correct, pooled per seed; not in the paper):");
+  add("");
+  add(head);
+  add(sep);
+  for (bool h : {false, true})
+    for (const std::string& m : MethodNames()) {
+      std::string line = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | ", m, " |");
+      for (const auto& t : r.tasks) {
+        const MethodResult* x = FindMethod(r, t.id, m, h);
+        absl::StrAppend(&line, " ", x ? Pct(MS(x->step_accuracy)) : "—", " |");
+      }
+      add(line);
+    }
+  add("");
+  add("The VLM policy needs a real VLM (the OpenAI-compatible client); the simulator has no VLM policy, so it is not "
+      "run here.");
+  add("");
+
+  // ---- Ablations.
+  add("## 2. Ablations");
+  add("");
+  add(absl::StrCat("### 2.1 Settings (ConceptTree, max depth ", o.main_depth,
+                   ", with history unless noted; the paper's Fig. 'Ablation study' and 'Tree complexity' print no "
+                   "numbers)"));
+  add("");
+  add("| Task | Setting | CR % | UC | leaves | IN | APL |");
+  add("|---|---|---|---|---|---|---|");
+  for (const auto& t : r.tasks)
+    for (const std::string name : {kSettingFull, kSettingNoHistory, kSettingNoSkillLoss, kSettingSimilarity})
+      for (const auto& s : r.settings)
+        if (s.task == t.id && s.setting == name)
+          add(absl::StrCat("| ", t.name, " | ", name, " | ", Pct(MS(s.cr)), " | ", Num(MS(s.used_concepts)), " | ",
+                           Num(MS(s.leaves)), " | ", Num(MS(s.internal_nodes)), " | ", Num(MS(s.path_length)), " |"));
+  add("");
+  add("### 2.2 Maximum depth (CR %, with history / without history)");
+  add("");
+  add("![depth ablation](depth_ablation.png) ![tree complexity](tree_complexity.png)");
+  add("");
+  {
+    std::string h2 = "| depth |", s2 = "|---|";
+    for (const auto& t : r.tasks) {
+      absl::StrAppend(&h2, " ", t.name, " w/ H | ", t.name, " w/o H |");
+      absl::StrAppend(&s2, "---|---|");
+    }
+    add(h2);
+    add(s2);
+    std::set<int> depths;
+    for (const auto& p : r.depth) depths.insert(p.depth);
+    for (int d : depths) {
+      std::string line = absl::StrCat("| ", d, " |");
+      for (const auto& t : r.tasks)
+        for (bool h : {true, false}) {
+          std::string cell = "—";
+          for (const auto& p : r.depth)
+            if (p.task == t.id && p.history == h && p.depth == d)
+              cell = absl::StrCat(Pct(MS(p.cr)), " (APL ", Num(MS(p.path_length), 1), ")");
+          absl::StrAppend(&line, " ", cell, " |");
+        }
+      add(line);
+    }
+  }
+  add("");
+  add(absl::StrCat("### 2.3 Skill-loss weight λ (with history; best max depth in [", o.lambda_depth_min, ", ",
+                   o.lambda_depth_max, "] per λ, as the paper's App. C; paper in parentheses)"));
+  add("");
+  {
+    std::string h3 = "| λ |", s3 = "|---|";
+    for (const auto& t : r.tasks) {
+      absl::StrAppend(&h3, " ", t.name, " |");
+      absl::StrAppend(&s3, "---|");
+    }
+    add(h3);
+    add(s3);
+    for (double l : o.lambdas) {
+      std::string line = absl::StrCat("| ", l, " |");
+      for (const auto& t : r.tasks) {
+        std::string cell = "—";
+        for (const LambdaBest& b : BestDepths(r, t.id))
+          if (std::abs(b.lambda - l) < 1e-12) {
+            cell = absl::StrFormat("%.2f ± %.2f (d=%d)", 100 * b.cr.mean, 100 * b.cr.std, b.depth);
+            if (auto p = PaperSkillLossResult(l, t.id))
+              absl::StrAppend(&cell, absl::StrFormat(" (%.2f ± %.2f, d=%d)", p->mean, p->std, p->depth));
+          }
+        absl::StrAppend(&line, " ", cell, " |");
+      }
+      add(line);
+    }
+  }
+  add("");
+
+  // ---- Interpretability.
+  add("## 3. Interpretability");
+  add("");
+  add(absl::StrCat("### 3.1 Tree vs. sparse linear model (ConceptTree at depth ", o.main_depth,
+                   " vs. ConceptSLC's head on the same concepts; paper's App. G in parentheses, which is with "
+                   "history)"));
+  add("");
+  add("| Task | H | tree UC | tree IN | tree APL | linear UC | linear NZW | linear CPS |");
+  add("|---|---|---|---|---|---|---|---|");
+  for (const auto& t : r.tasks)
+    for (bool h : {true, false})
+      for (const auto& x : r.interpretability) {
+        if (x.task != t.id || x.history != h) continue;
+        std::optional<PaperInterpretability> p;
+        if (h) p = PaperInterpretabilityFor(t.id);
+        auto cell = [&](const PerSeed& v, const PaperValue* pv, int dec) {
+          return absl::StrCat(Num(MS(v), dec), pv ? PaperNum(*pv, dec) : "");
+        };
+        add(absl::StrCat("| ", t.name, " | ", h ? "yes" : "no", " | ", cell(x.tree_uc, p ? &p->tree_uc : nullptr, 2),
+                         " | ", cell(x.tree_in, p ? &p->tree_in : nullptr, 2), " | ",
+                         cell(x.tree_apl, p ? &p->tree_apl : nullptr, 2), " | ",
+                         cell(x.linear_uc, p ? &p->linear_uc : nullptr, 1), " | ",
+                         cell(x.linear_nzw, p ? &p->linear_nzw : nullptr, 1), " | ",
+                         cell(x.linear_cps, p ? &p->linear_cps : nullptr, 1), " |"));
+      }
+  add("");
+  add("UC: concepts on the test decision paths (tree; a concept and its history copy count once) or with a nonzero "
+      "weight (linear); IN: internal nodes; APL: mean test path length; NZW: nonzero weights; CPS = NZW / skills.");
+  add("");
+  add("### 3.2 Concept importance on test decision paths (top 5, mean over seeds)");
+  add("");
+  add("| Task | with history | without history | ConceptSLC Σ|w| (with history) |");
+  add("|---|---|---|---|");
+  for (const auto& t : r.tasks) {
+    std::string cells[3];
+    for (const auto& x : r.importance) {
+      if (x.task != t.id) continue;
+      for (int which = 0; which < (x.history ? 2 : 1); ++which) {
+        const std::vector<PerSeed>& v = which == 0 ? x.tree_importance : x.linear_weight;
+        std::vector<std::pair<double, int>> ranked;
+        for (size_t k = 0; k < v.size(); ++k) {
+          auto s = MS(v[k]);
+          ranked.emplace_back(s ? s->mean : 0.0, static_cast<int>(k));
+        }
+        std::stable_sort(ranked.begin(), ranked.end(), [](auto& a, auto& b) { return a.first > b.first; });
+        std::vector<std::string> parts;
+        for (size_t i = 0; i < std::min<size_t>(5, ranked.size()); ++i)
+          parts.push_back(absl::StrFormat("%s %.2f", t.concepts[ranked[i].second], ranked[i].first));
+        cells[which == 1 ? 2 : (x.history ? 0 : 1)] = absl::StrJoin(parts, ", ");
+      }
+    }
+    add(absl::StrCat("| ", t.name, " | ", cells[0], " | ", cells[1], " | ", cells[2], " |"));
+  }
+  add("");
+  for (const auto& t : r.tasks)
+    add(absl::StrCat("![concept importance ", t.name, "](concept_importance_", t.id, ".png)"));
+  add("");
+  add("### 3.3 Concept-layer accuracy on the test decision frames (diagnostic, not in the paper)");
+  add("");
+  add("The ConceptTree concept layer (task λ), thresholded at 0.5, against the simulator's ground truth on the test "
+      "decision frames, and against the VLM labels on the training frames.");
+  add("");
+  add("| Task | concept | test acc. vs truth % | true on test frames % | train acc. vs VLM label % |");
+  add("|---|---|---|---|---|");
+  for (const auto& x : r.concept_accuracy) {
+    const TaskInfo* t = FindTask(r, x.task);
+    for (size_t k = 0; k < x.test_accuracy.size(); ++k)
+      add(absl::StrFormat("| %s | %s | %s | %.0f | %s |", t ? t->name : x.task, t ? t->concepts[k] : "",
+                          Pct(MS(x.test_accuracy[k])), 100 * x.test_true_fraction[k],
+                          Pct(MS(x.train_label_accuracy[k]))));
+  }
+  add("");
+
+  // ---- Interventions.
+  add("## 4. Intervention study");
+  add("");
+  add("Every wrong ConceptTree test decision (main setting, all seeds): the correct-skill leaf with the longest shared "
+      "prefix gives the divergent node (App. F); its one concept is set to the suggested value (0 or 1, on the other "
+      "side of the threshold) and the tree re-run. \"Fixed\": the edited input reaches the expected skill. \"Agrees "
+      "with truth\": the suggested value matches the simulator's ground truth of that concept at that frame (the "
+      "concept layer had misread it).");
+  add("");
+  add("| Task | H | errors | diagnosed | fixed by one edit | edit agrees with truth |");
+  add("|---|---|---|---|---|---|");
+  int te = 0, tf = 0, ta = 0;
+  for (const auto& x : r.interventions) {
+    add(absl::StrCat("| ", TaskName(r, x.task), " | ", x.history ? "yes" : "no", " | ", x.errors, " | ", x.diagnosed,
+                     " | ", Frac(x.fixed, x.errors), " | ", Frac(x.truth_agrees, x.diagnosed), " |"));
+    te += x.errors;
+    tf += x.fixed;
+    ta += x.truth_agrees;
+  }
+  add(absl::StrCat("| all | | ", te, " | | ", Frac(tf, te), " | |"));
+  add("");
+  // A case study like the paper's Fig. "Decision-path diagnosis": prefer Heat-Bread with history.
+  const InterventionCase* pick = nullptr;
+  std::string pick_task;
+  int pick_seed = 0;
+  // Passes: Heat-Bread with history, then any task with history, then anything; first a
+  // fix that corrects a misread concept (the paper's example), then any fix.
+  for (int pass = 0; pass < 6 && !pick; ++pass)
+    for (const auto& x : r.interventions) {
+      if (pick) break;
+      if (pass % 3 == 0 && !(x.task == "heat-bread" && x.history)) continue;
+      if (pass % 3 == 1 && !x.history) continue;
+      for (const auto& [seed, c] : x.cases)
+        if (c.fixed && (pass >= 3 || c.truth_agrees)) {
+          pick = &c;
+          pick_task = x.task;
+          pick_seed = seed;
+          break;
+        }
+    }
+  if (pick) {
+    add(absl::StrFormat("Case study (%s, seed %d, test episode %d, step %d): expected `%s`, predicted `%s`.",
+                        TaskName(r, pick_task), pick_seed, pick->episode, pick->step + 1, pick->expected,
+                        pick->predicted));
+    add("");
+    add(absl::StrCat("- path before: ", absl::StrJoin(pick->path_before, " → "), " → **", pick->predicted, "**"));
+    add(absl::StrFormat("- divergent concept: `%s%s` = %.3f vs threshold %.3f; set to %.0f (ground truth %d)",
+                        pick->is_history ? "prev_" : "", pick->concept_name, pick->value, pick->threshold,
+                        pick->suggested, pick->truth));
+    add(absl::StrCat("- path after: ", absl::StrJoin(pick->path_after, " → "), " → **", pick->after, "**"));
+    add("");
+  }
+
+  add("## Files");
+  add("");
+  add("`results.json` (all numbers, per seed), this report, `depth_ablation.png`, `tree_complexity.png`, "
+      "`concept_importance_<task>.png`, `tree_<task>.dot` / `.png` (ConceptTree, seed 0, with history, depth " +
+      std::to_string(o.main_depth) + ").");
+  add("");
+  for (const auto& t : r.tasks) add(absl::StrCat("![tree ", t.name, "](tree_", t.id, ".png)"));
+  add("");
+  add("## Method details");
+  add("");
+  add("- **ConceptTree**: concept layer c = sigmoid(p ⊙ Wh + q) on the 512-d encoder features, BCE on the VLM labels "
+      "+ λ·CE of a linear skill head (Adam, lr 1e-3, batch 512, " +
+      std::to_string(o.concept_steps) +
+      " steps); CART tree (entropy, balanced class weights) on the learned concepts; with history the rows are the "
+      "Cartesian product of the previous window's frames × the current window's frames.");
+  add("- **ConceptSLC**: the same concept layer; glm-saga-style elastic-net head (α 0.99, lr 0.1, batch 256) over a "
+      "path of " +
+      std::to_string(o.linear_path_points) +
+      " λ values, trained on the first training episodes and validated on the last one; the sparsest path point "
+      "within 6 points of the best validation accuracy (Wong et al.).");
+  add("- **VLG-CBM-style**: concept layer trained with BCE on the VLM labels only (λ = 0; VLG-CBM's positive "
+      "weighting is not used), its calibrated logits standardised, the same path (batch 512) on all training "
+      "episodes; the densest point with at most 5 nonzero weights per skill (VLG-CBM's NEC = 5); no final dense "
+      "fine-tuning.");
+  add("- **Label-free-CBM-style**: concept layer trained on the simulated similarity scores (λ = 0) as soft targets "
+      "sigmoid((s − mean_k)/std_k) through the same BCE — a substitution for Label-free CBM's cos³ similarity loss, "
+      "which is likewise invariant to each concept's offset and scale; logits standardised; one sparse fit at "
+      "Label-free CBM's λ = 7e-4 (α 0.99, lr 0.1, batch 256).");
+  add(absl::StrCat("- History for the linear heads: the same Cartesian rows as the tree, a uniform random subset of ",
+                   o.linear_max_rows,
+                   " rows when there are more; at test time [c_{t-1}, c_t], the first step copying c_t."));
+  if (!notes.empty()) {
+    add("");
+    add("## Notes");
+    add("");
+    for (const auto& n : notes) add("- " + n);
+  }
+  return md;
+}
+
+absl::Status WriteOutputs(const ExperimentResults& r, const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create '", dir, "': ", ec.message()));
+  std::vector<std::string> notes;
+  std::vector<std::string> files;
+  RETURN_IF_ERROR(WritePlots(r, dir, &files));
+  if (r.options.render_trees) {
+    for (const auto& [task, model] : r.trees) {
+      const std::string dot = tree::ExportDot(model);
+      const std::string base = absl::StrCat(dir, "/tree_", task);
+      RETURN_IF_ERROR(util::WriteFile(base + ".dot", dot));
+      files.push_back(absl::StrCat("tree_", task, ".dot"));
+      absl::Status s = tree::RenderDot(dot, base + ".png");
+      if (s.ok()) {
+        files.push_back(absl::StrCat("tree_", task, ".png"));
+      } else if (s.code() == absl::StatusCode::kFailedPrecondition) {
+        notes.push_back(absl::StrCat("Graphviz `dot` is not installed: only tree_", task,
+                                     ".dot was written (render it with `dot -Tpng`)."));
+      } else {
+        return s;
+      }
+    }
+  }
+  RETURN_IF_ERROR(util::WriteFile(dir + "/results.json", ResultsJson(r)));
+  files.push_back("results.json");
+  RETURN_IF_ERROR(util::WriteFile(dir + "/report.md", ReportMarkdown(r, notes)));
+  return absl::OkStatus();
+}
+
+}  // namespace concepttree::experiment

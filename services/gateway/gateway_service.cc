@@ -1,0 +1,281 @@
+#include "services/gateway/gateway_service.h"
+
+#include <deque>
+#include <mutex>
+#include <optional>
+
+#include "services/common/rpc.h"
+#include "services/common/server.h"
+
+namespace concepttree::services {
+
+GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterface> store,
+                                  std::shared_ptr<v1::IngestService::StubInterface> ingest,
+                                  std::shared_ptr<v1::PolicyService::StubInterface> policy, int deadline_ms) {
+  GatewayPeers p;
+  p.get_skill_library = [store, deadline_ms](const std::string& task) {
+    v1::GetSkillLibraryRequest req;
+    req.set_task(task);
+    return UnaryCall<v1::SkillLibrary>("store.GetSkillLibrary", deadline_ms,
+                                       [&](grpc::ClientContext* c, v1::SkillLibrary* out) {
+                                         return store->GetSkillLibrary(c, req, out);
+                                       });
+  };
+  p.create_episode = [store, deadline_ms](const v1::Episode& e) {
+    return UnaryCall<v1::Episode>("store.CreateEpisode", deadline_ms, [&](grpc::ClientContext* c, v1::Episode* out) {
+      return store->CreateEpisode(c, e, out);
+    });
+  };
+  p.put_override = [store, deadline_ms](const v1::Override& o) {
+    return UnaryCall<v1::Override>("store.PutOverride", deadline_ms, [&](grpc::ClientContext* c, v1::Override* out) {
+      return store->PutOverride(c, o, out);
+    });
+  };
+  // Frames are polled often while waiting: a short deadline keeps the loop responsive.
+  p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) {
+    return UnaryCall<v1::Frame>("ingest.GetLatestFrame", std::min(deadline_ms, 2000),
+                                [&](grpc::ClientContext* c, v1::Frame* out) { return ingest->GetLatestFrame(c, q, out); });
+  };
+  p.predict = [policy, deadline_ms](const v1::PredictRequest& q) {
+    return UnaryCall<v1::Decision>("policy.Predict", deadline_ms,
+                                   [&](grpc::ClientContext* c, v1::Decision* out) { return policy->Predict(c, q, out); });
+  };
+  return p;
+}
+
+namespace {
+
+class SessionReactor;
+
+// The core's handle on one stream. It outlives the reactor (the core may hold it after the
+// stream ended); once detached every call is a no-op.
+class ReactorLink final : public ControllerLink {
+ public:
+  explicit ReactorLink(SessionReactor* r) : reactor_(r) {}
+  bool Send(const v1::GatewayMessage& m, bool urgent) override;
+  void Close(const absl::Status& s) override;
+  void Detach() {
+    std::lock_guard<std::mutex> lock(mu_);
+    reactor_ = nullptr;
+  }
+
+ private:
+  std::mutex mu_;
+  SessionReactor* reactor_;
+};
+
+// One controller stream: reads go to the core in order; writes drain a queue one at a time
+// (gRPC allows one outstanding write), an urgent message (e-stop) jumps the queue, and
+// Finish waits for the write in flight.
+class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage> {
+ public:
+  SessionReactor(GatewayCore* core, grpc::CallbackServerContext* ctx)
+      : core_(core), link_(std::make_shared<ReactorLink>(this)), peer_(ctx->peer()) {
+    StartRead(&in_);
+  }
+
+  bool Enqueue(const v1::GatewayMessage& m, bool urgent) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (finish_ || write_broken_) return false;
+    if (urgent)
+      queue_.push_front(m);
+    else
+      queue_.push_back(m);
+    PumpLocked();
+    return true;
+  }
+
+  void RequestFinish(const grpc::Status& s) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!finish_) finish_ = s;
+    PumpLocked();
+  }
+
+  void OnReadDone(bool ok) override {
+    const std::string session = Session();
+    if (!ok) {
+      // Half-close by the controller or a broken stream.
+      if (!session.empty()) core_->Disconnect(session, "controller closed the stream");
+      RequestFinish(grpc::Status::OK);
+      return;
+    }
+    if (session.empty()) {
+      if (in_.kind_case() != v1::ControllerMessage::kRegister) {
+        RequestFinish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                   "the first message of a controller session must be register"));
+        return;
+      }
+      auto s = core_->Register(in_.register_(), link_);
+      if (!s.ok()) {
+        LogLine("gateway", "\"event\":\"register_refused\",\"peer\":\"" + peer_ + "\",\"code\":" +
+                               std::to_string(static_cast<int>(s.status().code())));
+        RequestFinish(ToGrpcStatus(s.status()));
+        return;
+      }
+      std::lock_guard<std::mutex> lock(mu_);
+      session_ = *s;
+    } else {
+      const absl::Status st = core_->OnMessage(session, in_);
+      if (!st.ok()) {
+        core_->Disconnect(session, std::string(st.message()));
+        RequestFinish(ToGrpcStatus(st));
+        return;
+      }
+    }
+    StartRead(&in_);
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    writing_ = false;
+    if (!ok) {
+      write_broken_ = true;  // the stream is gone; nothing more will be written
+      queue_.clear();
+    }
+    PumpLocked();
+  }
+
+  void OnCancel() override {
+    const std::string session = Session();
+    if (!session.empty()) core_->Disconnect(session, "controller stream canceled");
+    RequestFinish(grpc::Status(grpc::StatusCode::CANCELLED, "stream canceled"));
+  }
+
+  void OnDone() override {
+    link_->Detach();
+    const std::string session = Session();
+    if (!session.empty()) core_->Disconnect(session, "controller stream ended");
+    delete this;
+  }
+
+ private:
+  std::string Session() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return session_;
+  }
+
+  void PumpLocked() {
+    if (finished_ || writing_) return;
+    if (!queue_.empty() && !write_broken_) {
+      current_ = std::move(queue_.front());
+      queue_.pop_front();
+      writing_ = true;
+      StartWrite(&current_);
+      return;
+    }
+    if (finish_) {
+      finished_ = true;
+      Finish(*finish_);
+    }
+  }
+
+  GatewayCore* core_;
+  std::shared_ptr<ReactorLink> link_;
+  const std::string peer_;
+  v1::ControllerMessage in_;  // touched only by the read path (one read at a time)
+
+  std::mutex mu_;
+  std::string session_;
+  std::deque<v1::GatewayMessage> queue_;
+  v1::GatewayMessage current_;
+  bool writing_ = false;
+  bool write_broken_ = false;
+  std::optional<grpc::Status> finish_;
+  bool finished_ = false;
+};
+
+bool ReactorLink::Send(const v1::GatewayMessage& m, bool urgent) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return reactor_ != nullptr && reactor_->Enqueue(m, urgent);
+}
+
+void ReactorLink::Close(const absl::Status& s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (reactor_) reactor_->RequestFinish(ToGrpcStatus(s));
+}
+
+template <typename T, typename U>
+grpc::Status Reply(absl::StatusOr<T> r, U* out) {
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  *out = std::move(*r);
+  return grpc::Status::OK;
+}
+
+}  // namespace
+
+grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage>* GatewayServiceImpl::ControllerSession(
+    grpc::CallbackServerContext* ctx) {
+  return new SessionReactor(core_, ctx);
+}
+
+grpc::Status GatewayServiceImpl::GetResult(grpc::ServerContext*, const v1::GetResultRequest* req,
+                                           v1::CommandResult* out) {
+  return Reply(core_->GetResult(req->command_id()), out);
+}
+
+grpc::Status GatewayServiceImpl::RunEpisode(grpc::ServerContext* ctx, const v1::RunEpisodeRequest* req,
+                                            v1::EpisodeReport* out) {
+  return Reply(core_->RunEpisode(*req, [ctx] { return ctx->IsCancelled(); }), out);
+}
+
+grpc::Status GatewayServiceImpl::GetEpisodeReport(grpc::ServerContext*, const v1::GetEpisodeReportRequest* req,
+                                                  v1::EpisodeReport* out) {
+  return Reply(core_->GetEpisodeReport(req->episode_id()), out);
+}
+
+grpc::Status GatewayServiceImpl::AbortEpisode(grpc::ServerContext*, const v1::AbortEpisodeRequest* req,
+                                              v1::AbortEpisodeResponse*) {
+  return ToGrpcStatus(core_->AbortEpisode(req->episode_id(), req->reason()));
+}
+
+grpc::Status GatewayServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepReport* out) {
+  auto r = core_->Step(req->episode_id(), [ctx] { return ctx->IsCancelled(); });
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  *out->mutable_outcome() = std::move(*r);
+  return grpc::Status::OK;
+}
+
+grpc::Status GatewayServiceImpl::Approve(grpc::ServerContext*, const v1::ApproveRequest* req,
+                                         v1::ApproveResponse* out) {
+  return Reply(core_->Approve(*req), out);
+}
+
+grpc::Status GatewayServiceImpl::Override(grpc::ServerContext*, const v1::OverrideRequest* req,
+                                          v1::OverrideResponse* out) {
+  return Reply(core_->Override(*req), out);
+}
+
+grpc::Status GatewayServiceImpl::Pause(grpc::ServerContext*, const v1::PauseRequest* req, v1::PauseResponse*) {
+  if (req->episode_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("episode_id is required"));
+  return ToGrpcStatus(core_->Pause(req->episode_id()));
+}
+
+grpc::Status GatewayServiceImpl::Resume(grpc::ServerContext*, const v1::ResumeRequest* req, v1::ResumeResponse*) {
+  if (req->episode_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("episode_id is required"));
+  return ToGrpcStatus(core_->Resume(req->episode_id()));
+}
+
+grpc::Status GatewayServiceImpl::EStop(grpc::ServerContext*, const v1::EStopRequest* req, v1::EStopResponse* out) {
+  out->set_canceled(core_->EStop(req->robot_id(), req->reason()));
+  return grpc::Status::OK;
+}
+
+grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext*, const v1::ResetEStopRequest* req,
+                                            v1::ResetEStopResponse*) {
+  return ToGrpcStatus(core_->ResetEStop(req->robot_id(), req->operator_id()));
+}
+
+grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1::WatchEpisodeRequest* req,
+                                              grpc::ServerWriter<v1::EpisodeEvent>* writer) {
+  return ToGrpcStatus(core_->Watch(
+      *req, [writer](const v1::EpisodeEvent& ev) { return writer->Write(ev); },
+      [ctx] { return ctx->IsCancelled(); }));
+}
+
+grpc::Status GatewayServiceImpl::ListRobots(grpc::ServerContext*, const v1::ListRobotsRequest*,
+                                            v1::ListRobotsResponse* out) {
+  for (auto& r : core_->ListRobots()) *out->add_robots() = std::move(r);
+  return grpc::Status::OK;
+}
+
+}  // namespace concepttree::services

@@ -1,0 +1,19 @@
+# The robot gateway: the core against fakes (unit), the gRPC surface with fake
+# controllers (service), and the closed loop with every service and the simulated
+# controller as processes (service).
+ct_add_test(NAME gateway_core_test SOURCES gateway_core_test.cc LIBS ct_gateway_core LABELS "unit")
+ct_add_test(NAME gateway_service_test SOURCES gateway_service_test.cc
+  LIBS ct_gateway_core ct_controller_client LABELS "service")
+ct_add_test(NAME sim_cell_test SOURCES sim_cell_test.cc LIBS ct_sim_cell LABELS "unit")
+if(TARGET ct_store AND TARGET ct_sim)
+  ct_add_test(NAME gateway_closed_loop_test SOURCES gateway_closed_loop_test.cc
+    LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
+  if(TARGET gateway_closed_loop_test)
+    # The test runs these binaries from ${CMAKE_BINARY_DIR}/bin.
+    foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service)
+      if(TARGET ${bin})
+        add_dependencies(gateway_closed_loop_test ${bin})
+      endif()
+    endforeach()
+  endif()
+endif()
