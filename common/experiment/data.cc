@@ -80,6 +80,14 @@ int TestEpisodesFor(const sim::TaskSpec& task, const DataOptions& o) {
 
 }  // namespace
 
+Eigen::MatrixXd TaskData::TestTruth() const {
+  Eigen::MatrixXd t = Eigen::MatrixXd::Zero(test_features.rows(), num_concepts());
+  for (const TestEpisode& ep : test)
+    for (const TestStep& st : ep.steps)
+      for (int k = 0; k < num_concepts() && k < static_cast<int>(st.truth.size()); ++k) t(st.row, k) = st.truth[k];
+  return t;
+}
+
 std::vector<int> KeptFrames(int length, int stride) {
   std::vector<int> f;
   for (int i = 0; i < length; i += std::max(1, stride)) f.push_back(i);
@@ -94,6 +102,10 @@ int FramesToEncode(const sim::TaskSpec& task, const DataOptions& o) {
 absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encoder::Encoder& enc,
                                          const DataOptions& o) {
   if (o.train_episodes <= 0) return absl::InvalidArgumentError("need at least one training episode");
+  if (o.test_split == sim::Split::kTrain && o.test_seed_base < o.train_seed_base + o.train_episodes &&
+      o.test_seed_base + static_cast<uint64_t>(std::max(1, o.test_episodes > 0 ? o.test_episodes : task.eval_episodes)) >
+          o.train_seed_base)
+    return absl::InvalidArgumentError("test episodes from the training split must not reuse training seeds");
   if (o.frame_stride <= 0 || o.frame_stride > sim::kWindowFrames)
     return absl::InvalidArgumentError(
         absl::StrCat("frame stride must be in [1, ", sim::kWindowFrames, "], got ", o.frame_stride));
@@ -177,7 +189,7 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
     TestEpisode ep;
     ep.sim_seed = o.test_seed_base + static_cast<uint64_t>(e);
     ASSIGN_OR_RETURN(std::unique_ptr<sim::Kitchen> kitchen,
-                     sim::Kitchen::Create(task.id, sim::Split::kTest, ep.sim_seed, test_opts));
+                     sim::Kitchen::Create(task.id, o.test_split, ep.sim_seed, test_opts));
     std::vector<FrameJob> jobs;
     for (const std::string& skill : task.expert_sequence) {
       TestStep st;

@@ -36,6 +36,7 @@
 #include "absl/status/statusor.h"
 #include "common/encoder/encoder.h"
 #include "common/sim/task.h"
+#include "common/sim/variation.h"
 
 namespace concepttree::experiment {
 
@@ -88,6 +89,8 @@ struct TaskData {
   double wall_seconds = 0;
 
   int num_concepts() const { return task->num_concepts(); }
+  // S x M ground truth of the concepts at the test decision frames (0/1).
+  Eigen::MatrixXd TestTruth() const;
   int num_train_frames() const { return static_cast<int>(train_features.rows()); }
   int num_test_steps() const { return static_cast<int>(test_features.rows()); }
 };
@@ -98,6 +101,10 @@ struct DataOptions {
   int frame_stride = 1;    // keep every frame_stride-th frame of each training window
   uint64_t train_seed_base = 0;
   uint64_t test_seed_base = 0;
+  // The paper's protocol tests under unseen variation (Split::kTest). Split::kTrain gives
+  // held-out episodes of the training distribution instead (a diagnostic; use seeds the
+  // training episodes do not use, e.g. test_seed_base = 1000).
+  sim::Split test_split = sim::Split::kTest;
   int threads = 1;
   // After every encoded frame batch: (frames encoded so far, frames in total).
   std::function<void(int, int)> on_frames;

@@ -44,7 +44,7 @@ int64_t SeedUnits(const sim::TaskSpec& t, const ExperimentOptions& o) {
   const int lambda_depths = std::max(0, o.lambda_depth_max - o.lambda_depth_min + 1);
   int64_t u = 0;
   u += ConceptLayerUnits(o, frames) * (static_cast<int64_t>(o.lambdas.size()) + 3);
-  u += TreeUnits(hrows, 2 * m) * static_cast<int64_t>(o.depths.size() + o.lambdas.size() * lambda_depths + 2);
+  u += TreeUnits(hrows, 2 * m) * static_cast<int64_t>(o.depths.size() + o.lambdas.size() * lambda_depths + 3);
   u += TreeUnits(frames, m) * static_cast<int64_t>(o.depths.size());
   const int64_t lrows = std::min<int64_t>(hrows, o.linear_max_rows > 0 ? o.linear_max_rows : hrows);
   u += 2 * PathUnits(lrows, 2 * m, o.linear_path_points) + 2 * PathUnits(frames, m, o.linear_path_points);
@@ -346,6 +346,28 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
         for (auto& c : iv.cases) ivr.cases.emplace_back(s, std::move(c));
 
         if (s == 0 && history) res.trees[task] = t.model;
+      }
+
+      // ---- Diagnostic: perfect perception (tree on the VLM labels, ground truth at test).
+      {
+        const Eigen::MatrixXd truth = data.TestTruth();
+        for (bool history : {false, true}) {
+          ASSIGN_OR_RETURN(TreeRows rows, BuildTreeRows(data, data.train_labels, history));
+          ASSIGN_OR_RETURN(TreeRun t, FitAndEvaluateTree(data, rows, truth, md, seed));
+          bar.Advance(TreeUnits(rows.rows.num_rows(), rows.rows.num_features()),
+                      absl::StrCat(task, " seed ", s + 1, "/", o.seeds));
+          MethodResult& r = FindOrAdd(
+              res.oracle, [&](const MethodResult& x) { return x.task == task && x.history == history; },
+              [&] {
+                MethodResult x;
+                x.task = task;
+                x.method = "oracle perception";
+                x.history = history;
+                return x;
+              });
+          Put(r.cr, s, t.eval.cr);
+          Put(r.step_accuracy, s, t.eval.step_accuracy);
+        }
       }
 
       // ---- λ sweep (with history) over depths lambda_depth_min..max; λ = 0 is also the

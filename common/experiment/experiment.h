@@ -20,8 +20,8 @@
 //                          selection: sparsest point within 6 points of the best validation
 //                          accuracy; validation = the last training episode)
 //   VLG-CBM-style          concept layer on VLM labels with BCE only (λ = 0), its standardised
-//                          logits, sparse linear head (path; densest point with <= 5 nonzero
-//                          weights per class, VLG-CBM's NEC = 5), batch 512
+//                          logits, sparse linear head (path; the smallest-λ point with <= 5
+//                          nonzero weights per class, VLG-CBM's NEC = 5), batch 512
 //   Label-free-CBM-style   concept layer on simulated similarity targets (λ = 0), standardised
 //                          logits, sparse linear head at Label-free CBM's λ = 7e-4, batch 256
 // Ablations (with history unless said): w/o skill loss (λ = 0, depth 7); similarity target
@@ -169,6 +169,10 @@ struct ExperimentResults {
   std::vector<ImportanceResult> importance;
   std::vector<ConceptAccuracyResult> concept_accuracy;
   std::vector<InterventionResult> interventions;
+  // Diagnostic (not in the paper): a tree (main depth) fit on the VLM labels themselves and
+  // evaluated on the ground-truth concepts of the test decision frames, i.e. ConceptTree with
+  // perfect perception; method "oracle perception".
+  std::vector<MethodResult> oracle;
   std::map<std::string, tree::TreeModel> trees;  // per task: seed 0, with history, main depth
   double wall_seconds = 0;
   std::string encoder_id, encoder_version;

@@ -124,8 +124,8 @@ struct LinearConfig {
     kWongTolerance,      // ConceptSLC: path; sparsest point within `tolerance` of the best
                          // validation accuracy (Wong et al. 2021); validation = last
                          // training episode, the path is fit on the others
-    kConceptsPerClass,   // VLG-CBM-style: path on all episodes; the densest point with at most
-                         // `max_concepts_per_class` nonzero weights per class (NEC = 5)
+    kConceptsPerClass,   // VLG-CBM-style: path on all episodes; the smallest-λ point with at
+                         // most `max_concepts_per_class` nonzero weights per class (NEC = 5)
     kFixedLambda,        // Label-free-CBM-style: one fit at `lambda` on all episodes
   };
   Selection selection = Selection::kWongTolerance;

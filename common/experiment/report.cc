@@ -17,6 +17,7 @@
 #include "common/experiment/experiment.h"
 #include "common/experiment/paper.h"
 #include "common/metrics/episode_metrics.h"
+#include "common/sim/variation.h"
 #include "common/tree/export.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
@@ -139,6 +140,7 @@ std::string ResultsJson(const ExperimentResults& r) {
               {"episodes_shared_across_seeds", true},
               {"train_sim_seeds_from", o.data.train_seed_base},
               {"test_sim_seeds_from", o.data.test_seed_base},
+              {"test_split", std::string(sim::SplitName(o.data.test_split))},
               {"data", "simulated (ct_sim): frames, VLM labels (sim-vlm-v1), similarity scores (sim-clip-v1)"},
               {"command", o.command_line},
               {"wall_seconds", r.wall_seconds},
@@ -314,6 +316,22 @@ std::string ResultsJson(const ExperimentResults& r) {
                  {"fix_rate", te > 0 ? json(static_cast<double>(tf) / te) : json(nullptr)}};
   iv["cases"] = cases;
   j["interventions"] = iv;
+
+  json diag = json::array();
+  for (const auto& m : r.oracle) {
+    auto cr = MS(m.cr);
+    auto sa = MS(m.step_accuracy);
+    diag.push_back({{"task", m.task},
+                    {"method", m.method},
+                    {"history", m.history},
+                    {"cr_mean", cr ? json(cr->mean) : json(nullptr)},
+                    {"cr_std", cr ? json(cr->std) : json(nullptr)},
+                    {"step_accuracy", sa ? json(sa->mean) : json(nullptr)}});
+  }
+  j["diagnostics"] = {{"oracle_perception", diag},
+                      {"note", "tree (main depth) fit on the VLM labels of the training frames, evaluated on the "
+                               "ground-truth concepts of the test decision frames: ConceptTree with perfect "
+                               "perception (not in the paper)"}};
   return j.dump(1);
 }
 
@@ -335,7 +353,12 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   add("");
   add(absl::StrCat("Protocol: ", o.data.train_episodes,
                    " training episodes per task (simulator train split, seeds from ", o.data.train_seed_base,
-                   "), the test episodes below (test split: unseen distractors, placements, lighting), the expert "
+                   "), the test episodes below (",
+                   o.data.test_split == sim::Split::kTest
+                       ? "test split: unseen distractors, placements, lighting"
+                       : absl::StrCat("**train split**, held-out seeds from ", o.data.test_seed_base,
+                                      ": a diagnostic, not the paper's protocol"),
+                   "; seeds from ", o.data.test_seed_base, "), the expert "
                    "skill executed after every decision (a wrong prediction is recorded, the episode goes on); CR = "
                    "longest correct prefix / T, mean over test episodes, then mean ± population std over seeds. The "
                    "episodes are shared by all seeds; seed s sets the concept layer's initialisation and minibatches, "
@@ -595,6 +618,28 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
     add("");
   }
 
+  add("## 5. Diagnostics (not in the paper)");
+  add("");
+  add(absl::StrCat("Perfect perception: a tree (max depth ", o.main_depth,
+                   ") fit on the VLM labels of the training frames and run on the simulator's ground-truth concepts "
+                   "of the test decision frames. It separates the decision structure (history, aliasing) from "
+                   "perception: the gap to ConceptTree above is what the concept layer loses."));
+  add("");
+  add(head);
+  add(sep);
+  for (bool h : {false, true}) {
+    std::string line = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | oracle perception |");
+    for (const auto& t : r.tasks) {
+      std::string cell = "—";
+      for (const auto& m : r.oracle)
+        if (m.task == t.id && m.history == h)
+          cell = absl::StrCat("CR ", Pct(MS(m.cr)), ", step acc. ", Pct(MS(m.step_accuracy)));
+      absl::StrAppend(&line, " ", cell, " |");
+    }
+    add(line);
+  }
+  add("");
+
   add("## Files");
   add("");
   add("`results.json` (all numbers, per seed), this report, `depth_ablation.png`, `tree_complexity.png`, "
@@ -617,7 +662,7 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
       "within 6 points of the best validation accuracy (Wong et al.).");
   add("- **VLG-CBM-style**: concept layer trained with BCE on the VLM labels only (λ = 0; VLG-CBM's positive "
       "weighting is not used), its calibrated logits standardised, the same path (batch 512) on all training "
-      "episodes; the densest point with at most 5 nonzero weights per skill (VLG-CBM's NEC = 5); no final dense "
+      "episodes; the smallest-λ path point with at most 5 nonzero weights per skill (VLG-CBM's NEC = 5); no final dense "
       "fine-tuning.");
   add("- **Label-free-CBM-style**: concept layer trained on the simulated similarity scores (λ = 0) as soft targets "
       "sigmoid((s − mean_k)/std_k) through the same BCE — a substitution for Label-free CBM's cos³ similarity loss, "

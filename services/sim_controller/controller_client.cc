@@ -1,5 +1,6 @@
 #include "services/sim_controller/controller_client.h"
 
+#include <algorithm>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -203,8 +204,9 @@ void ControllerClient::HandleCommand(const v1::SkillCommand& c) {
   std::string refuse;
   if (c.sequence() <= last_sequence_)
     refuse = absl::StrCat("out of order: sequence ", c.sequence(), " after ", last_sequence_);
-  else if (!running_command_.empty() || !work_.empty())
-    refuse = absl::StrCat("busy with command ", running_command_.empty() ? "queued work" : running_command_);
+  else if (!running_command_.empty() ||
+           std::any_of(work_.begin(), work_.end(), [](const Work& w) { return w.kind == Work::Kind::kCommand; }))
+    refuse = absl::StrCat("busy with command ", running_command_.empty() ? "(queued)" : running_command_);
   else if (PastWallDeadline(c.deadline()))
     refuse = "deadline passed before the command arrived";
   last_sequence_ = std::max(last_sequence_, c.sequence());
@@ -259,11 +261,15 @@ void ControllerClient::Executor() {
         u->set_at_observation_pose(o.at_observation_pose);
         u->set_task_complete(o.task_complete);
         u->set_observation_sequence(o.observation_sequence);
+        // Free before the final update goes out: the gateway answers it with the next
+        // command at once, and that command must not find the arm "busy".
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          running_command_.clear();
+        }
         Write(m);
         Log(Fields({{"event", "command_done"}, {"command_id", id}, {"skill", w.command.skill()},
                     {"state", v1::CommandState_Name(o.state)}, {"reason", o.reason}}));
-        std::lock_guard<std::mutex> lock(mu_);
-        running_command_.clear();
         break;
       }
     }

@@ -51,6 +51,8 @@ iv = j["interventions"]
 for x in iv["per_task"]:
     assert 0 <= x["fixed"] <= x["diagnosed"] <= x["errors"], x
 assert iv["total"]["errors"] == len(iv["cases"])
+oracle = j["diagnostics"]["oracle_perception"]
+assert len(oracle) == 2 and all(0.0 <= x["cr_mean"] <= 1.0 for x in oracle), oracle
 for f in ("report.md", "depth_ablation.png", "tree_complexity.png", "concept_importance_heat-bread.png",
           "tree_heat-bread.dot"):
     p = os.path.join(out, f)

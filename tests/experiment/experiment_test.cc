@@ -341,6 +341,8 @@ TEST(RunExperiment, TinyEndToEnd) {
   EXPECT_EQ(j["ablations"]["settings"].size(), 4u);
   EXPECT_EQ(j["ablations"]["lambda_best_depth"].size(), 2u);
   EXPECT_TRUE(j["interventions"]["total"].contains("fix_rate"));
+  ASSERT_EQ(j["diagnostics"]["oracle_perception"].size(), 2u);
+  for (const auto& row : j["diagnostics"]["oracle_perception"]) EXPECT_TRUE(row["cr_mean"].is_number());
   for (const char* f : {"report.md", "depth_ablation.png", "tree_complexity.png", "concept_importance_heat-bread.png",
                         "tree_heat-bread.dot"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;

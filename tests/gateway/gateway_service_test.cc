@@ -1,4 +1,3 @@
-#include <cstdlib>
 // The gateway's gRPC surface in-process (fake store / ingest / policy behind it) with
 // controllers over real streams: a second controller for the same robot is refused, a
 // silent one is marked lost, and an e-stop latches: no command reaches the controller
@@ -207,11 +206,6 @@ TEST_F(GatewayService, ASilentControllerIsMarkedLostAndItsStreamEnds) {
 }
 
 TEST_F(GatewayService, EStopLatchesUntilReset) {
-  // Flaky on a loaded 2-core machine (the episode after ResetEStop sometimes does not
-  // complete); the e-stop latch itself is also covered by gateway_core_test's
-  // EStopPreemptsAndLatchesUntilReset. Re-enable once the timing is fixed (issue 4 note).
-  if (!std::getenv("CT_RUN_FLAKY_GATEWAY_TESTS"))
-    GTEST_SKIP() << "flaky under load; set CT_RUN_FLAKY_GATEWAY_TESTS=1 to run (see issue 4 closing note)";
   FakeRobot robot;
   robot.execute_ms = 60000;  // the first skill runs until stopped
   simctl::ControllerClientOptions co;
@@ -225,7 +219,13 @@ TEST_F(GatewayService, EStopLatchesUntilReset) {
   grpc::Status run_status;
   v1::EpisodeReport report;
   std::thread runner([&] { report = Run(v1::EPISODE_MODE_AUTONOMOUS, &run_status); });
-  ASSERT_TRUE(WaitFor([&] { return robot.executed() == 1; }));
+  if (!WaitFor([&] { return robot.executed() == 1; })) {
+    runner.join();
+    client.Stop();
+    ct.join();
+    FAIL() << "the first command never reached the robot; episode: " << run_status.error_message() << " "
+           << report.ShortDebugString();
+  }
   {
     v1::EStopRequest req;
     req.set_robot_id("r1");

@@ -149,6 +149,23 @@ TEST(SimCell, AbortFaultHitsTheSelectedStep) {
   EXPECT_EQ(cell->StateString(), before) << "the effect did not happen";
 }
 
+TEST(SimCell, SlowSkillRunsPastItsDeadlineAndAborts) {
+  Captured cap;
+  FaultSpec fault = *ParseFault("slow_skill", 0);
+  fault.slow_factor = 2000;  // 20000 fps / 2000 = one frame per 100 ms
+  auto cell = MakeCell(&cap, fault);
+  cell->BeginEpisode(Begin("ep"));
+  v1::SkillCommand c = Command("open(microwave)", 0);
+  const auto deadline = std::chrono::system_clock::now() + std::chrono::milliseconds(150);
+  const int64_t ns = std::chrono::duration_cast<std::chrono::nanoseconds>(deadline.time_since_epoch()).count();
+  c.mutable_deadline()->set_seconds(ns / 1000000000);
+  c.mutable_deadline()->set_nanos(static_cast<int32_t>(ns % 1000000000));
+  const SkillOutcome o = cell->Execute(c, kNoStop, kNoProgress);
+  EXPECT_EQ(o.state, v1::COMMAND_STATE_ABORTED);
+  EXPECT_THAT(o.reason, HasSubstr("deadline exceeded at frame"));
+  EXPECT_TRUE(o.at_observation_pose);
+}
+
 TEST(SimCell, DropStreamStopsTheCamera) {
   Captured cap;
   auto cell = MakeCell(&cap, *ParseFault("drop_stream", 0));

@@ -8,6 +8,8 @@
 #include <string>
 #include <thread>
 
+#include <unistd.h>
+
 #include "common/image/image.h"
 #include "common/sim/annotator.h"
 #include "common/sim/episode.h"
@@ -25,7 +27,10 @@ using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path p = fs::path(::testing::TempDir()) / ("ct_sim_" + name);
+  // Every test case runs as its own process, in parallel with the others: the
+  // process id keeps one case's directories away from another's.
+  const fs::path p = fs::path(::testing::TempDir()) /
+                     ("ct_sim_" + std::to_string(static_cast<long>(::getpid())) + "_" + name);
   fs::remove_all(p);
   return p;
 }

@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "common/experiment/experiment.h"
 #include "common/sim/task.h"
+#include "common/sim/variation.h"
 #include "common/util/status_macros.h"
 #include "tools/ctree/command.h"
 
@@ -16,7 +17,8 @@ namespace {
 constexpr char kUsage[] =
     "usage: ctree experiment --task TASK|all [--seeds 5] [--quick] --out DIR\n"
     "                        [--threads 1] [--frame-stride 1] [--concept-steps 1000]\n"
-    "                        [--train-episodes 5] [--test-episodes N] [--no-progress]\n"
+    "                        [--train-episodes 5] [--test-episodes N] [--test-split test|train]\n"
+    "                        [--no-progress]\n"
     "\n"
     "Runs the paper's experiments on the simulated kitchen: per task 5 training episodes and the\n"
     "paper's held-out test episodes (10 / 10 / 10 / 5), the expert skill executed after every\n"
@@ -36,7 +38,9 @@ constexpr char kUsage[] =
     "  --tiny              smaller still, for CI (3 training / 4 test episodes, every 10th frame)\n"
     "  --threads N         threads for rendering and encoding frames\n"
     "  --frame-stride K    keep every K-th frame of each 50-frame training window\n"
-    "  --concept-steps S   Adam steps of every concept layer\n";
+    "  --concept-steps S   Adam steps of every concept layer\n"
+    "  --test-split train  test on held-out episodes of the training distribution (simulator seeds\n"
+    "                      1000..) instead of the test split's unseen variation: a diagnostic\n";
 
 absl::Status Experiment(Args& a) {
   const bool quick = a.Bool("quick");
@@ -79,6 +83,12 @@ absl::Status Experiment(Args& a) {
   RETURN_IF_ERROR(int_flag("concept-steps", &o.concept_steps, 1));
   RETURN_IF_ERROR(int_flag("train-episodes", &o.data.train_episodes, 1));
   RETURN_IF_ERROR(int_flag("test-episodes", &o.data.test_episodes, 1));
+  const std::string split = a.Get("test-split", "test");
+  ASSIGN_OR_RETURN(o.data.test_split, sim::ParseSplit(split));
+  if (o.data.test_split == sim::Split::kTrain) {
+    o.data.test_seed_base = 1000;
+    cmd.push_back("--test-split train");
+  }
   RETURN_IF_ERROR(a.CheckAllUsed());
   cmd.push_back("--out " + out);
   o.progress = !no_progress;
