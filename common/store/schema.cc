@@ -235,6 +235,32 @@ CREATE TABLE overrides (
 CREATE INDEX overrides_by_decision ON overrides (decision_id, time_ns);
 )sql";
 
+// Version 2: the gateway's skill commands and their outcomes, linked to the decision that
+// chose them (NULL for record-mode commands, which follow the expert sequence). state is a
+// concepttree.v1.CommandState value.
+constexpr char kSchemaV2[] = R"sql(
+CREATE TABLE commands (
+  command_id            TEXT PRIMARY KEY NOT NULL CHECK (command_id <> ''),
+  decision_id           TEXT REFERENCES decisions (decision_id),
+  episode_id            TEXT NOT NULL DEFAULT '',
+  robot_id              TEXT NOT NULL DEFAULT '',
+  step                  INTEGER NOT NULL DEFAULT -1,
+  sequence              INTEGER NOT NULL DEFAULT 0,
+  skill                 TEXT NOT NULL CHECK (skill <> ''),
+  state                 INTEGER NOT NULL CHECK (state > 0),
+  reason                TEXT NOT NULL DEFAULT '',
+  progress              REAL NOT NULL DEFAULT 0,
+  task_complete         INTEGER NOT NULL DEFAULT 0,
+  at_observation_pose   INTEGER NOT NULL DEFAULT 0,
+  observation_sequence  INTEGER NOT NULL DEFAULT 0,
+  session_id            TEXT NOT NULL DEFAULT '',
+  sent_ns               INTEGER NOT NULL DEFAULT 0,
+  ended_ns              INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX commands_by_episode ON commands (episode_id, step, sequence);
+CREATE INDEX commands_by_decision ON commands (decision_id);
+)sql";
+
 constexpr char kCreateVersionTable[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_version (
   version      INTEGER PRIMARY KEY NOT NULL,
@@ -257,6 +283,7 @@ const std::vector<Migration>& StoreMigrations() {
        "tasks, concept sets, skill libraries, episodes, frames, labels, features, models, decisions, "
        "interventions, overrides",
        kSchemaV1},
+      {2, "skill commands and their outcomes", kSchemaV2},
   };
   return *migrations;
 }

@@ -156,8 +156,18 @@ class Store {
   absl::StatusOr<std::vector<v1::Intervention>> ListInterventions(const std::string& decision_id);
   // Stores an operator override on an existing decision (UUID assigned when empty).
   absl::StatusOr<v1::Override> PutOverride(const v1::Override& override_in);
-  // Oldest first; NOT_FOUND for an unknown decision. (No RPC yet; see docs/STORE.md.)
+  // Oldest first; NOT_FOUND for an unknown decision.
   absl::StatusOr<std::vector<v1::Override>> ListOverrides(const std::string& decision_id);
+  // Inserts a command (or updates the row of the same command_id). command_id, skill and a
+  // state are required; a non-empty decision_id must name a stored decision
+  // (FAILED_PRECONDITION otherwise). An ended command (SUCCEEDED, ABORTED, CANCELED,
+  // REJECTED) never changes: another state for it is FAILED_PRECONDITION, the same one a
+  // no-op that returns the stored row.
+  absl::StatusOr<v1::CommandResult> PutCommand(const v1::CommandResult& command);
+  // Commands of an episode (episode_id) or of a decision (decision_id); exactly one of the
+  // two. Step, then sequence order; empty when there are none.
+  absl::StatusOr<std::vector<v1::CommandResult>> ListCommands(const std::string& episode_id,
+                                                              const std::string& decision_id);
 
   // Directory of the content-addressed frame files ("" when images are BLOBs).
   const std::string& frames_dir() const { return frames_dir_; }

@@ -1,6 +1,8 @@
 #include "services/gateway/gateway_core.h"
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -1073,6 +1075,21 @@ absl::Status GatewayCore::RunSteps(Episode* e, const std::function<bool()>& clie
       out.set_command_state(v1::COMMAND_STATE_REJECTED);
       out.set_reason(reject);
       {
+        // Stored like a sent command, so an audit of the decision shows why nothing moved.
+        v1::CommandResult c;
+        c.set_command_id(util::NewUuid());
+        c.set_robot_id(e->robot_id);
+        c.set_skill(skill);
+        c.set_decision_id(out.decision_id());
+        c.set_episode_id(e->id);
+        c.set_step(step);
+        c.set_state(v1::COMMAND_STATE_REJECTED);
+        c.set_reason(reject);
+        SetNow(c.mutable_sent());
+        *c.mutable_ended() = c.sent();
+        StoreCommand(e, c);
+      }
+      {
         std::lock_guard<std::mutex> lock(mu_);
         v1::EpisodeEvent ev = EventFor(*e, "rejected", step, reject);
         ev.set_skill(skill);
@@ -1086,6 +1103,7 @@ absl::Status GatewayCore::RunSteps(Episode* e, const std::function<bool()>& clie
 
     // 6. The command and its outcome.
     const v1::CommandResult res = Execute(e, skill, out.decision_id(), step, client_gone);
+    StoreCommand(e, res);
     out.set_command_id(res.command_id());
     out.set_command_state(res.state());
     if (!res.reason().empty()) out.set_reason(res.reason());
@@ -1201,6 +1219,28 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
     cv_.wait_for(lock, std::chrono::milliseconds(50));
   }
   return c->result;
+}
+
+void GatewayCore::StoreCommand(Episode* e, const v1::CommandResult& c) {
+  if (!peers_.put_command) return;
+  absl::Status last;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(100 * attempt));
+    auto stored = peers_.put_command(c);
+    if (stored.ok()) return;
+    last = stored.status();
+    // A refusal (bad row, unknown decision) does not get better by retrying.
+    if (last.code() != absl::StatusCode::kUnavailable && last.code() != absl::StatusCode::kDeadlineExceeded &&
+        last.code() != absl::StatusCode::kResourceExhausted)
+      break;
+  }
+  Log(Fields({{"event", "command_not_stored"}, {"command_id", c.command_id()}, {"episode_id", e->id},
+              {"error", std::string(last.message())}}));
+  std::lock_guard<std::mutex> lock(mu_);
+  v1::EpisodeEvent ev = EventFor(*e, "store_error", c.step(),
+                                 absl::StrCat("command ", c.command_id(), " not stored: ", last.ToString()));
+  ev.set_command_id(c.command_id());
+  EmitLocked(std::move(ev));
 }
 
 void GatewayCore::EndEpisode(Episode* e, const std::string& reason) {

@@ -73,6 +73,9 @@ struct GatewayPeers {
   std::function<absl::StatusOr<v1::Decision>(const v1::PredictRequest&)> predict;
   // store.PutOverride.
   std::function<absl::StatusOr<v1::Override>(const v1::Override&)> put_override;
+  // store.PutCommand: every command's outcome (and every refusal to send one). Unset: not
+  // stored (tests of the gateway alone).
+  std::function<absl::StatusOr<v1::CommandResult>(const v1::CommandResult&)> put_command;
 };
 
 struct GatewayOptions {
@@ -196,6 +199,9 @@ class GatewayCore {
   absl::StatusOr<std::string> AwaitVerdict(Episode* e, v1::StepOutcome* outcome,
                                            const std::function<bool()>& client_gone);
   void EndEpisode(Episode* e, const std::string& reason);
+  // Persists a command's final state through peers_.put_command (a few tries; a failure is
+  // logged and counted as an episode event, the robot is never held up by bookkeeping).
+  void StoreCommand(Episode* e, const v1::CommandResult& c);
   absl::Status RunSteps(Episode* e, const std::function<bool()>& client_gone, std::string* end_reason);
 
   const GatewayOptions options_;

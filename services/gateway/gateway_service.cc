@@ -31,6 +31,11 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
       return store->PutOverride(c, o, out);
     });
   };
+  p.put_command = [store, deadline_ms](const v1::CommandResult& c) {
+    return UnaryCall<v1::CommandResult>(
+        "store.PutCommand", deadline_ms,
+        [&](grpc::ClientContext* ctx, v1::CommandResult* out) { return store->PutCommand(ctx, c, out); });
+  };
   // Frames are polled often while waiting: a short deadline keeps the loop responsive.
   p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) {
     return UnaryCall<v1::Frame>("ingest.GetLatestFrame", std::min(deadline_ms, 2000),

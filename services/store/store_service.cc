@@ -238,6 +238,24 @@ grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::O
   return Reply(store_->PutOverride(*req), out);
 }
 
+grpc::Status StoreServiceImpl::ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
+                                             v1::ListOverridesResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListOverrides(req->decision_id()), out->mutable_overrides());
+}
+
+grpc::Status StoreServiceImpl::PutCommand(grpc::ServerContext* ctx, const v1::CommandResult* req,
+                                          v1::CommandResult* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutCommand(*req), out);
+}
+
+grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
+                                            v1::ListCommandsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id()), out->mutable_commands());
+}
+
 #undef CT_STORE_CHECK_CALL
 
 }  // namespace concepttree::services

@@ -78,6 +78,11 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
                                  v1::ListInterventionsResponse* out) override;
   grpc::Status PutOverride(grpc::ServerContext* ctx, const v1::Override* req, v1::Override* out) override;
+  grpc::Status ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
+                             v1::ListOverridesResponse* out) override;
+  grpc::Status PutCommand(grpc::ServerContext* ctx, const v1::CommandResult* req, v1::CommandResult* out) override;
+  grpc::Status ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
+                            v1::ListCommandsResponse* out) override;
 
  private:
   store::Store* store_;

@@ -293,6 +293,48 @@ class ClosedLoop : public ::testing::Test {
     return r;
   }
 
+  static std::vector<v1::CommandResult> StoredCommands(const std::string& episode_id) {
+    v1::ListCommandsRequest req;
+    req.set_episode_id(episode_id);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 5000);
+    v1::ListCommandsResponse resp;
+    const grpc::Status st = store_->ListCommands(&ctx, req, &resp);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    return {resp.commands().begin(), resp.commands().end()};
+  }
+
+  static std::vector<v1::Override> StoredOverrides(const std::string& decision_id) {
+    v1::ListOverridesRequest req;
+    req.set_decision_id(decision_id);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 5000);
+    v1::ListOverridesResponse resp;
+    const grpc::Status st = store_->ListOverrides(&ctx, req, &resp);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    return {resp.overrides().begin(), resp.overrides().end()};
+  }
+
+  // The store holds one command row per step of the report: the command that was sent (same
+  // id, final state, skill, decision) or the refusal to send one (REJECTED with the reason).
+  static void ExpectStoredCommandsMatch(const v1::EpisodeReport& rep) {
+    const auto rows = StoredCommands(rep.episode_id());
+    ASSERT_EQ(static_cast<int>(rows.size()), rep.steps_size());
+    for (int i = 0; i < rep.steps_size(); ++i) {
+      const auto& s = rep.steps(i);
+      const auto& c = rows[i];
+      EXPECT_EQ(c.step(), s.step());
+      if (!s.command_id().empty()) EXPECT_EQ(c.command_id(), s.command_id());
+      EXPECT_EQ(c.state(), s.command_state()) << "step " << i;
+      EXPECT_EQ(c.decision_id(), s.decision_id());
+      EXPECT_EQ(c.robot_id(), rep.robot_id());
+      EXPECT_EQ(c.skill(), s.executed_skill().empty() ? s.predicted_skill() : s.executed_skill());
+      EXPECT_TRUE(c.has_sent());
+      EXPECT_TRUE(c.has_ended()) << "only final states are stored by the gateway";
+      if (c.state() != v1::COMMAND_STATE_SUCCEEDED) EXPECT_FALSE(c.reason().empty()) << "step " << i;
+    }
+  }
+
   // Decisions match the report step for step; commands carry their decision.
   static void ExpectRecordsMatch(const v1::EpisodeReport& rep) {
     for (const auto& s : rep.steps())
@@ -323,6 +365,7 @@ class ClosedLoop : public ::testing::Test {
       EXPECT_GT(r.sequence(), last_sequence);
       last_sequence = r.sequence();
     }
+    ExpectStoredCommandsMatch(rep);
   }
 
   static testing::LocalStack* stack_;
@@ -474,21 +517,14 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
   ASSERT_FALSE(override_id.empty());
 
   // The override is a row of its own in the store, linked to the decision.
-  store::StoreOptions so;
-  so.database.path = stack_->data_dir() + "/store.db";
-  so.database.read_only = true;
-  auto db = store::Store::Open(so);
-  ASSERT_TRUE(db.ok()) << db.status();
-  auto ov1 = (*db)->ListOverrides(rep.steps(1).decision_id());
-  ASSERT_TRUE(ov1.ok()) << ov1.status();
-  ASSERT_EQ(ov1->size(), 1u);
-  EXPECT_EQ((*ov1)[0].override_id(), override_id);
-  EXPECT_EQ((*ov1)[0].skill(), expert[1]);
-  EXPECT_EQ((*ov1)[0].operator_id(), "alice");
-  EXPECT_EQ((*ov1)[0].reason(), "operator knows best");
-  auto ov0 = (*db)->ListOverrides(rep.steps(0).decision_id());
-  ASSERT_TRUE(ov0.ok());
-  EXPECT_TRUE(ov0->empty()) << "an approval is not an override";
+  const auto ov1 = StoredOverrides(rep.steps(1).decision_id());
+  ASSERT_EQ(ov1.size(), 1u);
+  EXPECT_EQ(ov1[0].override_id(), override_id);
+  EXPECT_EQ(ov1[0].skill(), expert[1]);
+  EXPECT_EQ(ov1[0].operator_id(), "alice");
+  EXPECT_EQ(ov1[0].reason(), "operator knows best");
+  const auto ov0 = StoredOverrides(rep.steps(0).decision_id());
+  EXPECT_TRUE(ov0.empty()) << "an approval is not an override";
 }
 
 TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
@@ -506,6 +542,7 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
     EXPECT_EQ(rep.steps(i).command_state(), v1::COMMAND_STATE_SUCCEEDED);
   }
   EXPECT_TRUE(Audit(rep.episode_id()).empty()) << "no decisions in record mode";
+  ExpectStoredCommandsMatch(rep);  // the commands are stored, with no decision
   v1::ListEpisodesRequest lr;
   lr.set_task(kTask);
   lr.set_split("train");
@@ -551,6 +588,12 @@ TEST_F(ClosedLoop, FaultsStopTheEpisode) {
   EXPECT_THAT(rep.steps(1).reason(), HasSubstr("fault injection: abort_skill at step 1"));
   EXPECT_THAT(rep.end_reason(), HasSubstr("aborted"));
   EXPECT_EQ(Result(rep.steps(1).command_id()).state(), v1::COMMAND_STATE_ABORTED);
+  {
+    const auto rows = StoredCommands(rep.episode_id());
+    ASSERT_EQ(rows.size(), 2u);
+    EXPECT_EQ(rows[1].state(), v1::COMMAND_STATE_ABORTED);
+    EXPECT_THAT(rows[1].reason(), HasSubstr("fault injection: abort_skill at step 1")) << "the reason is stored";
+  }
 
   // The camera dies after step 0: no fresh frame, so no second command.
   StartController("panda-blind", "drop_stream", 0);

@@ -292,6 +292,13 @@ TEST(GatewayCore, AutonomousEpisodeSendsEveryCommandOnceInOrder) {
   EXPECT_TRUE(peers.predictions[2].expected_skill().empty()) << "no expected skill outside evaluation";
   EXPECT_EQ(peers.dry_runs, 1) << "one warm-up per episode, before the first decision";
   EXPECT_TRUE(peers.predictions[0].dry_run() == false);
+  // Every outcome went to the store, final and linked to its decision.
+  ASSERT_EQ(peers.stored_commands.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(peers.stored_commands[i].command_id(), report->steps(i).command_id());
+    EXPECT_EQ(peers.stored_commands[i].state(), v1::COMMAND_STATE_SUCCEEDED);
+    EXPECT_EQ(peers.stored_commands[i].decision_id(), report->steps(i).decision_id());
+  }
 }
 
 TEST(GatewayCore, AbortedSkillEndsAnAutonomousEpisode) {
@@ -338,6 +345,10 @@ TEST(GatewayCore, StaleDecisionFrameIsNotSent) {
   ASSERT_EQ(report->steps_size(), 1);
   EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
   EXPECT_THAT(report->steps(0).reason(), HasSubstr("ms old (limit 2000 ms)"));
+  ASSERT_EQ(peers.stored_commands.size(), 1u) << "the refusal is stored with its reason";
+  EXPECT_EQ(peers.stored_commands[0].state(), v1::COMMAND_STATE_REJECTED);
+  EXPECT_THAT(peers.stored_commands[0].reason(), HasSubstr("ms old (limit 2000 ms)"));
+  EXPECT_EQ(peers.stored_commands[0].decision_id(), report->steps(0).decision_id());
   EXPECT_TRUE(ctl.link()->Commands().empty());
 }
 

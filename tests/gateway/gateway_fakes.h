@@ -41,6 +41,7 @@ struct FakePeers {
   v1::SkillLibrary library;
   std::vector<v1::Episode> episodes;
   std::vector<v1::Override> overrides;
+  std::vector<v1::CommandResult> stored_commands;  // what put_command received, in order
   std::vector<v1::PredictRequest> predictions;
   std::function<std::string(int step)> predict_skill;  // the policy's answer per step
   int frame_age_ms = 0;                                // how old the latest frame is
@@ -109,6 +110,11 @@ struct FakePeers {
       out.set_override_id("o-" + std::to_string(overrides.size() + 1));
       overrides.push_back(out);
       return out;
+    };
+    p.put_command = [this](const v1::CommandResult& c) -> absl::StatusOr<v1::CommandResult> {
+      std::lock_guard<std::mutex> lock(mu);
+      stored_commands.push_back(c);
+      return c;
     };
     return p;
   }
