@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job, end to end on the embedded default (the simulated kitchen):
 #   set-up + build -> start the stack and the simulated Panda controller -> record
-#   training episodes (simulated VLM labels) -> import -> train over RPC (progress bar)
+#   training episodes through the camera path (simulated VLM labels) -> train over RPC (progress bar)
 #   -> activate -> evaluation episodes closed-loop through the gateway (the paper's
 #   protocol) -> completion-rate table -> report folder (rendered tree, every step's
 #   decision path, one diagnosed-and-intervened wrong decision, audit summary).
@@ -51,15 +51,40 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
+wait_robot() {
+  for _ in $(seq 1 100); do
+    $ctree robots "${A[@]}" 2>/dev/null | grep -q "^$1 .*yes" && return 0
+    sleep 0.2
+  done
+  echo "demo.sh: the simulated controller '$1' did not connect (see $data/logs/)" >&2
+  return 1
+}
+
 echo "== starting the stack"
 $ctree stack up --data "$data" --base-port "$base"
 A=(--data "$data")
 
 printf '%-14s %-8s %-10s %-10s %s\n' task history cr_mean cr_std episodes > "$out/report/completion_rates.txt"
 for task in "${tasks[@]}"; do
-  echo "== $task: recording $train_eps training episodes (simulated kitchen, simulated VLM labels)"
-  $ctree sim record --task "$task" --episodes "$train_eps" --split train --seed 0 --out "$data/episodes/$task"
-  $ctree store import "${A[@]}" "$data"/episodes/"$task"/*
+  echo "== $task: recording $train_eps training episodes through the camera path"
+  echo "   (simulated Panda in the train variation -> camera stream -> ingest -> store; the simulated VLM"
+  echo "    labels each window's first frame and the label is copied to the window, paper App. A.2)"
+  $ctree store init-task "${A[@]}" --task "$task"
+  rec="panda-rec-$task"
+  "$build"/bin/sim_controller --gateway "127.0.0.1:$((base + 5))" --ingest "127.0.0.1:$base" \
+    --store "127.0.0.1:$((base + 3))" --robot "$rec" --task "$task" --split train --seed 0 --fps 100 --idle_fps 0 \
+    > "$data/logs/sim_controller_$rec.log" 2>&1 &
+  sim_pid=$!
+  wait_robot "$rec"
+  for e in $(seq 1 "$train_eps"); do
+    $ctree episode run "${A[@]}" --task "$task" --robot "$rec" --mode record --split train \
+      --episode-id "$task-train-$e" > "$out/report/$task-train-$e.txt"
+    tail -1 "$out/report/$task-train-$e.txt"
+  done
+  # The controller labels a window once its frames are stored; on SIGTERM it finishes the
+  # queued windows before it exits, so every training frame is labelled after this wait.
+  kill "$sim_pid" 2>/dev/null; wait "$sim_pid" 2>/dev/null || true; sim_pid=""
+  echo "   labelled windows: $(grep -c '"event":"window_labeled"' "$data/logs/sim_controller_$rec.log" || true)"
 
   echo "== $task: training over RPC"
   $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate | tee "$out/report/$task.training.txt"
@@ -72,10 +97,7 @@ for task in "${tasks[@]}"; do
   "$build"/bin/sim_controller --gateway "127.0.0.1:$((base + 5))" --ingest "127.0.0.1:$base" --robot "$robot" \
     --task "$task" --split test --fps 100 --idle_fps 5 > "$data/logs/sim_controller_$task.log" 2>&1 &
   sim_pid=$!
-  for i in $(seq 1 50); do
-    $ctree robots "${A[@]}" 2>/dev/null | grep -q "^$robot .*yes" && break
-    sleep 0.2
-  done
+  wait_robot "$robot"
   crs=()
   for e in $(seq 1 "$eval_eps"); do
     id="$task-eval-$e"

@@ -44,6 +44,11 @@ struct AnnotatorOptions {
   double rate_scale = 1.0;
 };
 
+// The VLM of an episode with scene seed s is SimulatedVlmAnnotator(task, s ^ kVlmSeedSalt),
+// queried with the frame key of the window's first frame (50 k for window k), wherever the
+// episode is generated (sim::Kitchen, the simulated controller's labeler).
+inline constexpr uint64_t kVlmSeedSalt = 0x766C6D0000000000ull;
+
 class SimulatedVlmAnnotator {
  public:
   SimulatedVlmAnnotator(const TaskSpec& task, uint64_t seed, const AnnotatorOptions& options = {});

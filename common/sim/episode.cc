@@ -11,7 +11,6 @@ namespace concepttree::sim {
 namespace {
 
 // Annotator streams differ from the variation's stream of the same seed.
-constexpr uint64_t kVlmSalt = 0x766C6D0000000000ull;
 constexpr uint64_t kClipSalt = 0x636C697000000000ull;
 
 }  // namespace
@@ -44,7 +43,7 @@ Kitchen::Kitchen(const TaskSpec& task, Split split, uint64_t seed, const Episode
       options_(options),
       model_(task.task_id, SampleVariation(task.task_id, split, seed)),
       renderer_(model_.layout(), model_.variation()),
-      vlm_(task, seed ^ kVlmSalt, options.annotator),
+      vlm_(task, seed ^ kVlmSeedSalt, options.annotator),
       sim_(task, seed ^ kClipSalt, options.similarity_options),
       state_(State::Initial(task.task_id)) {}
 

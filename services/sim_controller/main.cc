@@ -16,9 +16,12 @@
 #include "services/sim_controller/camera_streamer.h"
 #include "services/sim_controller/controller_client.h"
 #include "services/sim_controller/sim_cell.h"
+#include "services/sim_controller/sim_labeler.h"
 
 ABSL_FLAG(std::string, gateway, "", "gateway address (default 127.0.0.1:50056)");
 ABSL_FLAG(std::string, ingest, "", "ingest service address (default 127.0.0.1:50051)");
+ABSL_FLAG(std::string, store, "",
+          "store service address: label record-mode episodes with the simulated VLM (empty: no labels)");
 ABSL_FLAG(std::string, robot, "panda-1", "robot id to register");
 ABSL_FLAG(std::string, camera, "side", "camera id of the streamed frames");
 ABSL_FLAG(std::string, task, "heat-bread", "task whose kitchen is simulated");
@@ -83,7 +86,15 @@ int main(int argc, char** argv) {
   cl.heartbeat_ms = std::max(10, absl::GetFlag(FLAGS_heartbeat_ms));
   cl.reconnect = absl::GetFlag(FLAGS_reconnect);
   cl.log = log;
-  sc::ControllerClient client(cl, cell->get());
+  // Record mode through the camera path: the simulated VLM labels each stored window.
+  std::unique_ptr<sc::LabelingBackend> labeler;
+  sc::RobotBackend* backend = cell->get();
+  if (!absl::GetFlag(FLAGS_store).empty()) {
+    labeler = std::make_unique<sc::LabelingBackend>(
+        cell->get(), concepttree::v1::StoreService::NewStub(cs::MakeChannel(absl::GetFlag(FLAGS_store))), log);
+    backend = labeler.get();
+  }
+  sc::ControllerClient client(cl, backend);
   log("\"event\":\"started\",\"description\":\"" + (*cell)->Description() + "\"");
 
   std::atomic<bool> signalled{false};
@@ -102,6 +113,7 @@ int main(int argc, char** argv) {
   if (!signalled) kill(getpid(), SIGTERM);
   signals.join();
   (*cell)->StopIdleCamera();
+  labeler.reset();  // finishes the queued windows
   camera.Stop();
   log("\"event\":\"stopped\",\"frames_sent\":" + std::to_string(camera.sent()) +
       ",\"frames_dropped\":" + std::to_string(camera.dropped()));

@@ -255,6 +255,11 @@ sim::ConceptTruth SimCell::DecisionTruth() const {
   return sim::EvaluateConcepts(model_->layout(), model_->RestPose(state_));
 }
 
+uint64_t SimCell::scene_seed() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return scene_seed_;
+}
+
 std::string SimCell::StateString() const {
   std::lock_guard<std::mutex> lock(mu_);
   return state_.DebugString();

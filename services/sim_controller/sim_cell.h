@@ -90,6 +90,8 @@ class SimCell final : public RobotBackend {
   sim::ConceptTruth DecisionTruth() const;
   std::string StateString() const;
   const sim::TaskSpec& task() const { return *task_; }
+  // Scene seed of the current episode (its variation; sim::Kitchen's seed).
+  uint64_t scene_seed() const;
 
  private:
   using Clock = std::chrono::steady_clock;

@@ -228,7 +228,7 @@ class ClosedLoop : public ::testing::Test {
                             "--ingest", stack_->Address("ingest"), "--robot", robot, "--task", kTask, "--seed",
                             std::to_string(kSeed), "--split", "test", "--fps", "100", "--idle_fps", "0.25",
                             "--encoding", encoding, "--heartbeat_ms", "500", "--fault", fault, "--fault_step",
-                            std::to_string(fault_step)},
+                            std::to_string(fault_step), "--store", stack_->Address("store")},
                            log));
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
     while (!Connected(robot)) {
@@ -324,14 +324,18 @@ class ClosedLoop : public ::testing::Test {
       const auto& s = rep.steps(i);
       const auto& c = rows[i];
       EXPECT_EQ(c.step(), s.step());
-      if (!s.command_id().empty()) EXPECT_EQ(c.command_id(), s.command_id());
+      if (!s.command_id().empty()) {
+        EXPECT_EQ(c.command_id(), s.command_id());
+      }
       EXPECT_EQ(c.state(), s.command_state()) << "step " << i;
       EXPECT_EQ(c.decision_id(), s.decision_id());
       EXPECT_EQ(c.robot_id(), rep.robot_id());
       EXPECT_EQ(c.skill(), s.executed_skill().empty() ? s.predicted_skill() : s.executed_skill());
       EXPECT_TRUE(c.has_sent());
       EXPECT_TRUE(c.has_ended()) << "only final states are stored by the gateway";
-      if (c.state() != v1::COMMAND_STATE_SUCCEEDED) EXPECT_FALSE(c.reason().empty()) << "step " << i;
+      if (c.state() != v1::COMMAND_STATE_SUCCEEDED) {
+        EXPECT_FALSE(c.reason().empty()) << "step " << i;
+      }
     }
   }
 
@@ -576,6 +580,51 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
     EXPECT_EQ(f.robot_id(), "panda-rec");
     EXPECT_EQ(f.crop().side(), 720) << "centre crop of the 1280x720 camera frame";
   }
+
+  // The simulated VLM labelled every stored frame of every window: frame 0 answered,
+  // frames 1..49 copied from it (paper App. A.2), under the annotator training uses.
+  const int num_concepts = sim::GetTask(kTask).num_concepts();
+  std::map<int64_t, std::vector<const v1::Label*>> by_frame;
+  v1::ListLabelsResponse labels;
+  const auto label_until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  int64_t stored_frames = 0;
+  do {
+    by_frame.clear();
+    {
+      v1::ListLabelsRequest lq;
+      lq.set_episode_id(rep.episode_id());
+      lq.set_annotator("sim-vlm");
+      grpc::ClientContext c3;
+      SetDeadline(&c3, 10000);
+      ASSERT_TRUE(store_->ListLabels(&c3, lq, &labels).ok());
+    }
+    for (const auto& l : labels.labels()) by_frame[l.frame_id()].push_back(&l);
+    v1::ListFramesRequest fr;
+    fr.set_episode_id(rep.episode_id());
+    grpc::ClientContext c4;
+    SetDeadline(&c4, 20000);
+    auto reader = store_->ListFrames(&c4, fr);
+    v1::Frame f;
+    stored_frames = 0;
+    while (reader->Read(&f)) ++stored_frames;
+    EXPECT_TRUE(reader->Finish().ok());
+    if (stored_frames > 0 && static_cast<int64_t>(by_frame.size()) == stored_frames &&
+        stored_frames == static_cast<int64_t>(expert.size()) * sim::kWindowFrames)
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  } while (std::chrono::steady_clock::now() < label_until);
+  EXPECT_EQ(stored_frames, static_cast<int64_t>(expert.size()) * sim::kWindowFrames);
+  ASSERT_EQ(static_cast<int64_t>(by_frame.size()), stored_frames) << "every stored frame is labelled";
+  int answered = 0;
+  for (const auto& [frame_id, ls] : by_frame) {
+    EXPECT_EQ(static_cast<int>(ls.size()), num_concepts) << "frame " << frame_id;
+    answered += !ls.front()->copied_from_window_start();
+    for (const auto* l : ls) {
+      EXPECT_TRUE(l->value() == 0 || l->value() == 1);
+      EXPECT_EQ(l->model(), "sim-vlm-v1");
+    }
+  }
+  EXPECT_EQ(answered, static_cast<int>(expert.size())) << "one VLM answer per window";
 }
 
 TEST_F(ClosedLoop, FaultsStopTheEpisode) {

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "common/sim/task.h"
 #include "common/tree/export.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
@@ -63,6 +64,72 @@ absl::Status StoreImport(Args& a) {
     std::printf("imported %s: task %s, split %s, %d steps, %lld frames\n", e.episode_id().c_str(), e.task().c_str(),
                 e.split().c_str(), e.steps_size(), static_cast<long long>(e.num_frames()));
   }
+  return absl::OkStatus();
+}
+
+// Registers a simulated task's concept set (frozen, as the paper's reviewed sets) and skill
+// library, so that episodes recorded through the gateway can be stored and trained on.
+// Idempotent: what the store already has is kept.
+absl::Status StoreInitTask(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
+  ASSIGN_OR_RETURN(std::string task, a.Required("task"));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(const sim::TaskSpec* spec, sim::FindTask(task));
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  v1::ConceptSetRef ref;
+  ref.set_task(spec->id);
+  auto have_set = UnaryCall<v1::ConceptSet>("store.GetConceptSet", dl, [&](grpc::ClientContext* c, v1::ConceptSet* o) {
+    return stub->GetConceptSet(c, ref, o);
+  });
+  if (have_set.ok()) {
+    std::printf("task %s: concept set v%d already stored (%d concepts)\n", spec->id.c_str(), have_set->version(),
+                have_set->concepts_size());
+  } else if (have_set.status().code() == absl::StatusCode::kNotFound) {
+    v1::PutConceptSetRequest put;
+    put.mutable_concept_set()->set_task(spec->id);
+    for (const std::string& name : spec->concepts) put.mutable_concept_set()->add_concepts()->set_name(name);
+    ASSIGN_OR_RETURN(v1::ConceptSet set, UnaryCall<v1::ConceptSet>("store.PutConceptSet", dl,
+                                                                    [&](grpc::ClientContext* c, v1::ConceptSet* o) {
+                                                                      return stub->PutConceptSet(c, put, o);
+                                                                    }));
+    ref.set_version(set.version());
+    ASSIGN_OR_RETURN(set, UnaryCall<v1::ConceptSet>("store.FreezeConceptSet", dl,
+                                                     [&](grpc::ClientContext* c, v1::ConceptSet* o) {
+                                                       return stub->FreezeConceptSet(c, ref, o);
+                                                     }));
+    std::printf("task %s: concept set v%d stored and frozen (%d concepts)\n", spec->id.c_str(), set.version(),
+                set.concepts_size());
+  } else {
+    return have_set.status();
+  }
+  v1::GetSkillLibraryRequest lq;
+  lq.set_task(spec->id);
+  auto have_lib = UnaryCall<v1::SkillLibrary>("store.GetSkillLibrary", dl, [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
+    return stub->GetSkillLibrary(c, lq, o);
+  });
+  if (have_lib.ok()) {
+    std::printf("task %s: skill library already stored (%d skills)\n", spec->id.c_str(), have_lib->skills_size());
+    return absl::OkStatus();
+  }
+  if (have_lib.status().code() != absl::StatusCode::kNotFound) return have_lib.status();
+  v1::SkillLibrary lib;
+  lib.set_task(spec->id);
+  for (const std::string& name : spec->skills) {
+    v1::Skill* sk = lib.add_skills();
+    sk->set_name(name);
+    if (auto call = sim::ParseSkill(name); call.ok()) {
+      sk->set_verb(call->verb);
+      for (const std::string& arg : call->args) sk->add_args(arg);
+    }
+  }
+  for (const std::string& name : spec->expert_sequence) lib.add_expert_sequence(name);
+  ASSIGN_OR_RETURN(v1::SkillLibrary stored, UnaryCall<v1::SkillLibrary>("store.PutSkillLibrary", dl,
+                                                                         [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
+                                                                           return stub->PutSkillLibrary(c, lib, o);
+                                                                         }));
+  std::printf("task %s: skill library stored (%d skills, expert sequence of %d)\n", spec->id.c_str(),
+              stored.skills_size(), stored.expert_sequence_size());
   return absl::OkStatus();
 }
 
@@ -355,6 +422,8 @@ const char kAddr[] =
 
 std::vector<Command> ClientCommands() {
   return {
+      {"store", "init-task", "register a simulated task's concept set and skill library (idempotent)",
+       std::string("usage: ctree store init-task --task heat-bread\n") + kAddr, {}, StoreInitTask},
       {"store", "import", "import episode directories (simulator format) into the store, atomically",
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",

@@ -51,6 +51,7 @@ absl::Status Run(Args& a) {
   ASSIGN_OR_RETURN(v1::EpisodeMode mode, ParseMode(a.Get("mode", "evaluation")));
   req.set_mode(mode);
   req.set_episode_id(a.Get("episode-id", ""));
+  req.set_split(a.Get("split", ""));
   ASSIGN_OR_RETURN(int max_steps, a.Int("max-steps", 0));
   req.set_max_steps(max_steps);
   ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 600));
@@ -133,7 +134,8 @@ std::vector<Command> GatewayCommands() {
   return {
       {"episode", "run", "run an episode on a robot through the gateway",
        std::string("usage: ctree episode run --task T [--robot panda-sim] [--mode evaluation|autonomous|supervised|record]\n"
-                   "                         [--episode-id ID] [--max-steps N] [--timeout 600]\n") + kAddr,
+                   "                         [--episode-id ID] [--split train] [--max-steps N] [--timeout 600]\n"
+                   "  --split   the stored episode's split (record mode: 'train' makes it training data)\n") + kAddr,
        {}, Run},
       {"episode", "report", "the report of a running or finished episode",
        std::string("usage: ctree episode report EPISODE_ID\n") + kAddr, {}, Report},
