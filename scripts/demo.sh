@@ -53,7 +53,7 @@ trap 'exit 130' INT TERM
 
 wait_robot() {
   for _ in $(seq 1 100); do
-    $ctree robots "${A[@]}" 2>/dev/null | grep -q "^$1 .*yes" && return 0
+    $ctree robots "${A[@]}" 2>/dev/null | grep "^$1 .*yes" >/dev/null && return 0
     sleep 0.2
   done
   echo "demo.sh: the simulated controller '$1' did not connect (see $data/logs/)" >&2
@@ -105,6 +105,7 @@ for task in "${tasks[@]}"; do
       | tee "$out/report/$id.txt"
     crs+=("$(grep -o 'completion rate: [0-9.]*' "$out/report/$id.txt" | awk '{print $3}')")
     $ctree audit "${A[@]}" --episode "$id" --paths > "$out/report/$id.decisions.txt"
+    $ctree episode commands "${A[@]}" "$id" > "$out/report/$id.commands.txt"
   done
   kill "$sim_pid" 2>/dev/null; wait "$sim_pid" 2>/dev/null || true; sim_pid=""
   /usr/bin/python3 - "$task" "${crs[@]}" >> "$out/report/completion_rates.txt" <<'PY'
@@ -114,10 +115,10 @@ print(f"{task:<14} {'yes':<8} {statistics.mean(crs):<10.3f} {statistics.pstdev(c
 PY
 
   echo "== $task: diagnosing and intervening on one wrong decision"
-  wrong=$($ctree audit "${A[@]}" --mismatch --limit 50 | awk -v t="$task-eval" '$2 ~ t {print $1; exit}')
+  wrong=$($ctree audit "${A[@]}" --mismatch --limit 50 | awk -v t="$task-eval" '$2 ~ t && !found {print $1; found = 1}')
   if [[ -n $wrong ]]; then
     $ctree diagnose "${A[@]}" "$wrong" | tee "$out/report/$task.diagnosis.txt"
-    edit=$(grep -o -- '--set [^ ]*' "$out/report/$task.diagnosis.txt" | head -1 | cut -d' ' -f2)
+    edit=$(grep -o -m1 -- '--set [^ ]*' "$out/report/$task.diagnosis.txt" | cut -d' ' -f2)
     $ctree intervene "${A[@]}" "$wrong" --set "$edit" --operator demo | tee "$out/report/$task.intervention.txt"
   else
     echo "no wrong decision in the evaluation episodes of $task" | tee "$out/report/$task.diagnosis.txt"

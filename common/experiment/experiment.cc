@@ -170,7 +170,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
     ASSIGN_OR_RETURN(const sim::TaskSpec* s, sim::FindTask(t));
     specs.push_back(s);
   }
-  ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(encoder::EncoderSpec{}));
+  ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(o.encoder));
 
   ExperimentResults res;
   res.options = o;

@@ -63,6 +63,8 @@ struct ExperimentOptions {
   std::vector<std::string> tasks;  // task ids in the paper's order
   int seeds = 5;
   DataOptions data;                // episodes, frame stride, threads
+  // The frozen image encoder of every method (default: the embedded classic encoder).
+  encoder::EncoderSpec encoder;
   int concept_steps = 1000;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};

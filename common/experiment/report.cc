@@ -650,7 +650,7 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   add("");
   add("## Method details");
   add("");
-  add("- **ConceptTree**: concept layer c = sigmoid(p ⊙ Wh + q) on the 512-d encoder features, BCE on the VLM labels "
+  add("- **ConceptTree**: concept layer c = sigmoid(p ⊙ Wh + q) on the frozen encoder features, BCE on the VLM labels "
       "+ λ·CE of a linear skill head (Adam, lr 1e-3, batch 512, " +
       std::to_string(o.concept_steps) +
       " steps); CART tree (entropy, balanced class weights) on the learned concepts; with history the rows are the "

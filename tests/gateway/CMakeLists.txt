@@ -10,7 +10,7 @@ if(TARGET ct_store AND TARGET ct_sim)
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
   if(TARGET gateway_closed_loop_test)
     # The test runs these binaries from ${CMAKE_BINARY_DIR}/bin.
-    foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service)
+    foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service ctree)
       if(TARGET ${bin})
         add_dependencies(gateway_closed_loop_test ${bin})
       endif()

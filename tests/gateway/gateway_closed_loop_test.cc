@@ -14,6 +14,7 @@
 #include <atomic>
 #include <filesystem>
 #include <map>
+#include <utility>
 #include <thread>
 
 #include "common/encoder/encoder.h"
@@ -86,6 +87,21 @@ std::string Tail(const std::string& path) {
   auto t = util::ReadFile(path);
   if (!t.ok()) return "(no log)";
   return t->size() > 4000 ? t->substr(t->size() - 4000) : *t;
+}
+
+// Runs ctree with `args`; the exit code and what it printed (stdout and stderr).
+std::pair<int, std::string> Ctree(const std::vector<std::string>& args) {
+  std::string cmd = "'" + testing::BinaryDir() + "/ctree'";
+  for (const auto& a : args) cmd += " '" + a + "'";
+  cmd += " 2>&1";
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return {-1, "popen failed"};
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
 // ---- the model ----
@@ -529,6 +545,68 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
   EXPECT_EQ(ov1[0].reason(), "operator knows best");
   const auto ov0 = StoredOverrides(rep.steps(0).decision_id());
   EXPECT_TRUE(ov0.empty()) << "an approval is not an override";
+}
+
+// The operator's side from the command line: approve, override, watch, and the stored
+// commands, against the same stack.
+TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
+  const auto& expert = sim::GetTask(kTask).expert_sequence;
+  const std::string gw = stack_->Address("gateway"), st = stack_->Address("store");
+  auto req = Request(v1::EPISODE_MODE_SUPERVISED);
+  req.set_max_steps(2);
+  req.set_episode_id("supervised-cli");
+  grpc::ClientContext watch_ctx;
+  std::vector<std::string> outputs;
+  std::vector<int> codes;
+  std::thread op([&] {
+    auto reader = gateway_->WatchEpisode(&watch_ctx, v1::WatchEpisodeRequest());
+    v1::EpisodeEvent ev;
+    while (reader->Read(&ev)) {
+      if (ev.episode_id() != "supervised-cli") continue;
+      if (ev.kind() == "awaiting_approval") {
+        auto [code, out] =
+            ev.step() == 0
+                ? Ctree({"episode", "approve", "supervised-cli", "--gateway", gw, "--decision", ev.decision_id(),
+                         "--operator", "carol"})
+                : Ctree({"episode", "override", "supervised-cli", "--gateway", gw, "--skill", expert[1], "--reason",
+                         "from the shell", "--operator", "carol"});
+        codes.push_back(code);
+        outputs.push_back(out);
+      } else if (ev.kind() == "ended") {
+        break;
+      }
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const v1::EpisodeReport rep = Run(req);
+  watch_ctx.TryCancel();
+  op.join();
+  ASSERT_EQ(codes.size(), 2u) << rep.end_reason();
+  EXPECT_EQ(codes[0], 0) << outputs[0];
+  EXPECT_THAT(outputs[0], HasSubstr("approved decision " + rep.steps(0).decision_id()));
+  EXPECT_EQ(codes[1], 0) << outputs[1];
+  EXPECT_THAT(outputs[1], HasSubstr("stored: executing " + expert[1]));
+  ASSERT_EQ(rep.steps_size(), 2);
+  EXPECT_TRUE(rep.steps(1).overridden());
+
+  // The stored commands, as the operator audits them.
+  auto [code, out] = Ctree({"episode", "commands", "supervised-cli", "--store", st});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("2 command(s)"));
+  EXPECT_THAT(out, HasSubstr(rep.steps(1).command_id()));
+  EXPECT_THAT(out, HasSubstr(rep.steps(1).decision_id()));
+  // The event history replays and ends with the episode.
+  std::tie(code, out) = Ctree({"episode", "watch", "supervised-cli", "--gateway", gw, "--timeout", "20"});
+  EXPECT_EQ(code, 0) << out;
+  for (const char* kind : {"started", "awaiting_approval", "approved", "override", "ended"})
+    EXPECT_THAT(out, HasSubstr(kind)) << out;
+  // Bad input names the problem, with a non-zero exit.
+  std::tie(code, out) = Ctree({"episode", "approve", "no-such-episode", "--gateway", gw});
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(out, HasSubstr("no-such-episode"));
+  std::tie(code, out) = Ctree({"episode", "override", "supervised-cli", "--gateway", gw});
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(out, HasSubstr("--skill"));
 }
 
 TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {

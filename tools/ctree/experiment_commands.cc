@@ -18,6 +18,7 @@ constexpr char kUsage[] =
     "usage: ctree experiment --task TASK|all [--seeds 5] [--quick] --out DIR\n"
     "                        [--threads 1] [--frame-stride 1] [--concept-steps 1000]\n"
     "                        [--train-episodes 5] [--test-episodes N] [--test-split test|train]\n"
+    "                        [--encoder classic|onnx --onnx-model PATH [--onnx-output-layer L]]\n"
     "                        [--no-progress]\n"
     "\n"
     "Runs the paper's experiments on the simulated kitchen: per task 5 training episodes and the\n"
@@ -39,6 +40,8 @@ constexpr char kUsage[] =
     "  --threads N         threads for rendering and encoding frames\n"
     "  --frame-stride K    keep every K-th frame of each 50-frame training window\n"
     "  --concept-steps S   Adam steps of every concept layer\n"
+    "  --encoder onnx      an ONNX image model instead of the classic encoder:\n"
+    "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 224]\n"
     "  --test-split train  test on held-out episodes of the training distribution (simulator seeds\n"
     "                      1000..) instead of the test split's unseen variation: a diagnostic\n";
 
@@ -83,6 +86,17 @@ absl::Status Experiment(Args& a) {
   RETURN_IF_ERROR(int_flag("concept-steps", &o.concept_steps, 1));
   RETURN_IF_ERROR(int_flag("train-episodes", &o.data.train_episodes, 1));
   RETURN_IF_ERROR(int_flag("test-episodes", &o.data.test_episodes, 1));
+  const std::string enc = a.Get("encoder", "classic");
+  if (enc == "onnx") {
+    ASSIGN_OR_RETURN(o.encoder.model_path, a.Required("onnx-model"));
+    o.encoder.kind = "onnx";
+    o.encoder.output_layer = a.Get("onnx-output-layer", "");
+    RETURN_IF_ERROR(int_flag("onnx-input-size", &o.encoder.input_size, 1));
+    cmd.push_back("--encoder onnx --onnx-model " + o.encoder.model_path);
+    if (!o.encoder.output_layer.empty()) cmd.push_back("--onnx-output-layer " + o.encoder.output_layer);
+  } else if (enc != "classic") {
+    return absl::InvalidArgumentError(absl::StrCat("unknown --encoder '", enc, "' (classic or onnx)"));
+  }
   const std::string split = a.Get("test-split", "test");
   ASSIGN_OR_RETURN(o.data.test_split, sim::ParseSplit(split));
   if (o.data.test_split == sim::Split::kTrain) {

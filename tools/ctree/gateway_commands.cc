@@ -5,6 +5,7 @@
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
+#include "concepttree/v1/store.grpc.pb.h"
 #include "services/common/rpc.h"
 #include "tools/ctree/client.h"
 #include "tools/ctree/command.h"
@@ -128,6 +129,156 @@ absl::Status EStop(Args& a) {
   return absl::OkStatus();
 }
 
+// ---- operating a running episode (supervised mode, pause / step / resume, abort, watch)
+
+absl::StatusOr<std::string> OneEpisodeId(Args& a, const char* usage) {
+  if (a.positional().size() != 1) return absl::InvalidArgumentError(absl::StrCat("give one episode id: ", usage));
+  return a.positional()[0];
+}
+
+void PrintOutcome(const v1::StepOutcome& s) {
+  std::printf("step %d: predicted %s, executed %s -> %s%s%s\n", s.step(), s.predicted_skill().c_str(),
+              s.executed_skill().empty() ? "(nothing)" : s.executed_skill().c_str(),
+              StateName(s.command_state()).c_str(), s.overridden() ? " [override]" : "",
+              s.reason().empty() ? "" : ("  " + s.reason()).c_str());
+}
+
+absl::Status Approve(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  v1::ApproveRequest req;
+  req.set_decision_id(a.Get("decision", ""));
+  req.set_operator_id(a.Get("operator", "ctree"));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode approve EPISODE_ID"));
+  req.set_episode_id(id);
+  auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
+  ASSIGN_OR_RETURN(v1::ApproveResponse r, UnaryCall<v1::ApproveResponse>("gateway.Approve", ClientDeadline(a),
+                                                                        [&](grpc::ClientContext* c, v1::ApproveResponse* o) {
+                                                                          return stub->Approve(c, req, o);
+                                                                        }));
+  std::printf("approved decision %s: executing %s\n", r.decision_id().c_str(), r.skill().c_str());
+  return absl::OkStatus();
+}
+
+absl::Status Override(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  v1::OverrideRequest req;
+  ASSIGN_OR_RETURN(std::string skill, a.Required("skill"));
+  req.set_skill(skill);
+  req.set_reason(a.Get("reason", ""));
+  req.set_decision_id(a.Get("decision", ""));
+  req.set_operator_id(a.Get("operator", "ctree"));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode override EPISODE_ID --skill S"));
+  req.set_episode_id(id);
+  auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
+  ASSIGN_OR_RETURN(v1::OverrideResponse r,
+                   UnaryCall<v1::OverrideResponse>("gateway.Override", ClientDeadline(a),
+                                                   [&](grpc::ClientContext* c, v1::OverrideResponse* o) {
+                                                     return stub->Override(c, req, o);
+                                                   }));
+  std::printf("override %s stored: executing %s\n", r.override_id().c_str(), skill.c_str());
+  return absl::OkStatus();
+}
+
+absl::Status PauseResumeAbort(Args& a, const std::string& what) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const std::string reason = a.Get("reason", "operator abort from ctree");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, ("ctree episode " + what + " EPISODE_ID").c_str()));
+  auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
+  absl::Status s;
+  if (what == "pause") {
+    v1::PauseRequest req;
+    req.set_episode_id(id);
+    s = UnaryCall<v1::PauseResponse>("gateway.Pause", ClientDeadline(a), [&](grpc::ClientContext* c, v1::PauseResponse* o) {
+          return stub->Pause(c, req, o);
+        }).status();
+  } else if (what == "resume") {
+    v1::ResumeRequest req;
+    req.set_episode_id(id);
+    s = UnaryCall<v1::ResumeResponse>("gateway.Resume", ClientDeadline(a),
+                                      [&](grpc::ClientContext* c, v1::ResumeResponse* o) { return stub->Resume(c, req, o); })
+            .status();
+  } else {
+    v1::AbortEpisodeRequest req;
+    req.set_episode_id(id);
+    req.set_reason(reason);
+    s = UnaryCall<v1::AbortEpisodeResponse>("gateway.AbortEpisode", ClientDeadline(a),
+                                            [&](grpc::ClientContext* c, v1::AbortEpisodeResponse* o) {
+                                              return stub->AbortEpisode(c, req, o);
+                                            })
+            .status();
+  }
+  RETURN_IF_ERROR(s);
+  std::printf("episode %s: %s\n", id.c_str(), what == "pause" ? "paused (after the running command)"
+                                              : what == "resume" ? "resumed" : "aborting");
+  return absl::OkStatus();
+}
+
+absl::Status Pause(Args& a) { return PauseResumeAbort(a, "pause"); }
+absl::Status Resume(Args& a) { return PauseResumeAbort(a, "resume"); }
+absl::Status Abort(Args& a) { return PauseResumeAbort(a, "abort"); }
+
+absl::Status StepOnce(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 300));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode step EPISODE_ID"));
+  v1::StepRequest req;
+  req.set_episode_id(id);
+  auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
+  ASSIGN_OR_RETURN(v1::StepReport r, UnaryCall<v1::StepReport>("gateway.Step", timeout_s * 1000,
+                                                              [&](grpc::ClientContext* c, v1::StepReport* o) {
+                                                                return stub->Step(c, req, o);
+                                                              }));
+  PrintOutcome(r.outcome());
+  return absl::OkStatus();
+}
+
+absl::Status Watch(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  ASSIGN_OR_RETURN(int after, a.Int("after", 0));
+  ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 3600));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  if (a.positional().size() > 1) return absl::InvalidArgumentError("give at most one episode id");
+  v1::WatchEpisodeRequest req;
+  if (!a.positional().empty()) req.set_episode_id(a.positional()[0]);
+  req.set_after_sequence(after);
+  auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, timeout_s * 1000);
+  auto reader = stub->WatchEpisode(&ctx, req);
+  return services::ReadStream<v1::EpisodeEvent>("gateway.WatchEpisode", &ctx, reader.get(), [](const v1::EpisodeEvent& e) {
+    std::printf("#%lld %s step %d %-17s %s%s%s\n", static_cast<long long>(e.event_sequence()), e.episode_id().c_str(),
+                e.step(), e.kind().c_str(), e.skill().c_str(), e.detail().empty() ? "" : "  ", e.detail().c_str());
+    std::fflush(stdout);
+    return true;
+  });
+}
+
+// The commands the gateway stored for an episode: what the arm was told, and what happened.
+absl::Status Commands(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode commands EPISODE_ID"));
+  v1::ListCommandsRequest req;
+  req.set_episode_id(id);
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  ASSIGN_OR_RETURN(v1::ListCommandsResponse r,
+                   UnaryCall<v1::ListCommandsResponse>("store.ListCommands", ClientDeadline(a),
+                                                       [&](grpc::ClientContext* c, v1::ListCommandsResponse* o) {
+                                                         return stub->ListCommands(c, req, o);
+                                                       }));
+  std::printf("%-4s %-4s %-30s %-10s %-38s %-38s %s\n", "step", "seq", "skill", "state", "command", "decision", "reason");
+  for (const auto& c : r.commands())
+    std::printf("%-4d %-4lld %-30s %-10s %-38s %-38s %s\n", c.step(), static_cast<long long>(c.sequence()),
+                c.skill().c_str(), StateName(c.state()).c_str(), c.command_id().c_str(),
+                c.decision_id().empty() ? "-" : c.decision_id().c_str(), c.reason().c_str());
+  std::printf("%d command(s)\n", r.commands_size());
+  return absl::OkStatus();
+}
+
 const char kAddr[] = "  Gateway address: --gateway ADDR or --data DIR (stack.json); default 127.0.0.1:50056.\n";
 
 std::vector<Command> GatewayCommands() {
@@ -139,6 +290,24 @@ std::vector<Command> GatewayCommands() {
        {}, Run},
       {"episode", "report", "the report of a running or finished episode",
        std::string("usage: ctree episode report EPISODE_ID\n") + kAddr, {}, Report},
+      {"episode", "approve", "supervised mode: approve the pending decision",
+       std::string("usage: ctree episode approve EPISODE_ID [--decision D] [--operator NAME]\n"
+                   "  --decision  approve only if this is still the pending decision\n") + kAddr, {}, Approve},
+      {"episode", "override", "supervised mode: execute another skill instead (stored as an override)",
+       std::string("usage: ctree episode override EPISODE_ID --skill 'open(fridge)' [--reason TEXT] [--decision D]\n"
+                   "                              [--operator NAME]\n") + kAddr, {}, Override},
+      {"episode", "pause", "pause an episode after its running command",
+       std::string("usage: ctree episode pause EPISODE_ID\n") + kAddr, {}, Pause},
+      {"episode", "resume", "resume a paused episode", std::string("usage: ctree episode resume EPISODE_ID\n") + kAddr,
+       {}, Resume},
+      {"episode", "step", "run one step of a paused episode and print its outcome",
+       std::string("usage: ctree episode step EPISODE_ID [--timeout 300]\n") + kAddr, {}, StepOnce},
+      {"episode", "abort", "end a running episode (the running command is canceled)",
+       std::string("usage: ctree episode abort EPISODE_ID [--reason TEXT]\n") + kAddr, {}, Abort},
+      {"episode", "watch", "stream an episode's events (all episodes without an id)",
+       std::string("usage: ctree episode watch [EPISODE_ID] [--after SEQUENCE] [--timeout 3600]\n") + kAddr, {}, Watch},
+      {"episode", "commands", "the commands the store holds for an episode, with their outcomes",
+       std::string("usage: ctree episode commands EPISODE_ID\n") + kAddr, {}, Commands},
       {"robots", "", "robots connected to the gateway", std::string("usage: ctree robots\n") + kAddr, {}, Robots},
       {"estop", "", "emergency stop (latches until --reset)",
        std::string("usage: ctree estop [--robot R] [--reason TEXT] | ctree estop --reset [--robot R]\n") + kAddr,
