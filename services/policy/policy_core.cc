@@ -1,6 +1,8 @@
 #include "services/policy/policy_core.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 #include "common/tree/diagnosis.h"
@@ -46,6 +48,9 @@ absl::StatusOr<Eigen::VectorXd> AlignConcepts(const v1::ConceptVector& v, const 
     for (int k = 0; k < m; ++k)
       if (!seen[k]) return absl::InvalidArgumentError(absl::StrCat(what, ": concept '", names[k], "' is missing"));
   }
+  for (int k = 0; k < m; ++k)
+    if (!std::isfinite(c(k)))
+      return absl::InvalidArgumentError(absl::StrCat(what, ": concept '", names[k], "' is not a finite number"));
   for (int k = 0; k < m; ++k)
     if (!std::isfinite(c(k)))
       return absl::InvalidArgumentError(absl::StrCat(what, ": concept '", names[k], "' is not finite"));
@@ -178,9 +183,20 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
     if (!backend_.put_decision) return absl::FailedPreconditionError("no store configured");
     RETURN_IF_ERROR(backend_.put_decision(d));
   }
-  if (!req.episode_id().empty()) {
+  // A dry run ("what would it do?") leaves the episode as it was: no stored decision, no
+  // history step.
+  if (!req.episode_id().empty() && !req.dry_run()) {
     std::lock_guard<std::mutex> lock(mu_);
-    history_[req.episode_id()] = {model->version, c};
+    auto [it, inserted] = history_.insert_or_assign(req.episode_id(), EpisodeHistory{model->version, c});
+    if (inserted) {
+      history_order_.push_back(req.episode_id());
+      // Bounded memory: the oldest episodes' histories go first (an episode that comes back
+      // after that starts again with c_{t-1} = c_t, as at its first step).
+      while (history_order_.size() > kMaxEpisodeHistories) {
+        history_.erase(history_order_.front());
+        history_order_.pop_front();
+      }
+    }
   }
   return d;
 }
@@ -284,7 +300,13 @@ absl::StatusOr<v1::ExportResponse> PolicyEngine::Export(const v1::ExportRequest&
 
 void PolicyEngine::ResetEpisode(const std::string& episode_id) {
   std::lock_guard<std::mutex> lock(mu_);
-  history_.erase(episode_id);
+  if (history_.erase(episode_id) > 0)
+    history_order_.erase(std::find(history_order_.begin(), history_order_.end(), episode_id));
+}
+
+size_t PolicyEngine::episode_histories() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return history_.size();
 }
 
 }  // namespace concepttree::services

@@ -9,6 +9,7 @@
 // in-flight requests keep theirs.
 #pragma once
 
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
@@ -52,14 +53,18 @@ class PolicyEngine {
   absl::StatusOr<v1::Intervention> Intervene(const v1::InterveneRequest& req);
   absl::StatusOr<v1::Diagnosis> Diagnose(const v1::DiagnoseRequest& req);
   absl::StatusOr<v1::ExportResponse> Export(const v1::ExportRequest& req);
+  // Forgets an episode's c_{t-1}.
   void ResetEpisode(const std::string& episode_id);
+  // Episodes whose c_{t-1} is kept (at most kMaxEpisodeHistories, oldest dropped first).
+  size_t episode_histories() const;
+  static constexpr size_t kMaxEpisodeHistories = 10000;
 
  private:
   absl::StatusOr<std::shared_ptr<const PolicyModel>> Build(const v1::GetModelResponse& m);
   absl::StatusOr<std::vector<double>> DecisionInput(const PolicyModel& m, const v1::Decision& d) const;
 
   PolicyBackend backend_;
-  std::mutex mu_;
+  mutable std::mutex mu_;
   std::map<std::string, std::shared_ptr<const PolicyModel>> active_;
   std::map<std::string, std::shared_ptr<const PolicyModel>> by_version_;
   struct EpisodeHistory {
@@ -67,6 +72,7 @@ class PolicyEngine {
     Eigen::VectorXd previous;
   };
   std::map<std::string, EpisodeHistory> history_;
+  std::deque<std::string> history_order_;  // insertion order of history_'s keys
 };
 
 // Fills a Decision's path / skill / distribution from a pipeline decision.
