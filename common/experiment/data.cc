@@ -95,7 +95,7 @@ std::vector<int> KeptFrames(int length, int stride) {
 }
 
 int FramesToEncode(const sim::TaskSpec& task, const DataOptions& o) {
-  const int per_window = static_cast<int>(KeptFrames(sim::kWindowFrames, o.frame_stride).size());
+  const int per_window = static_cast<int>(KeptFrames(o.window_frames, o.frame_stride).size());
   return o.train_episodes * task.num_steps() * per_window + TestEpisodesFor(task, o) * task.num_steps();
 }
 
@@ -106,6 +106,9 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
       o.test_seed_base + static_cast<uint64_t>(std::max(1, o.test_episodes > 0 ? o.test_episodes : task.eval_episodes)) >
           o.train_seed_base)
     return absl::InvalidArgumentError("test episodes from the training split must not reuse training seeds");
+  if (o.window_frames <= 0 || o.window_frames > sim::kWindowFrames)
+    return absl::InvalidArgumentError(
+        absl::StrCat("window frames must be in [1, ", sim::kWindowFrames, "], got ", o.window_frames));
   if (o.frame_stride <= 0 || o.frame_stride > sim::kWindowFrames)
     return absl::InvalidArgumentError(
         absl::StrCat("frame stride must be in [1, ", sim::kWindowFrames, "], got ", o.frame_stride));
@@ -114,7 +117,7 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
   d.task = &task;
   d.feature_dim = enc.dim();
   d.frame_stride = o.frame_stride;
-  const std::vector<int> kept = KeptFrames(sim::kWindowFrames, o.frame_stride);
+  const std::vector<int> kept = KeptFrames(o.window_frames, o.frame_stride);
   d.frames_per_window = static_cast<int>(kept.size());
   const int m = task.num_concepts();
   const int total_frames = FramesToEncode(task, o);

@@ -99,6 +99,10 @@ struct DataOptions {
   int train_episodes = 5;
   int test_episodes = 0;   // 0: the paper's count for the task (10 / 10 / 10 / 5)
   int frame_stride = 1;    // keep every frame_stride-th frame of each training window
+  // Training frames per skill window: the first window_frames of its 50 (the paper keeps 50;
+  // fewer is the "window length" diagnostic: less of the skill's motion, fewer frames whose
+  // scene has drifted from the frame-0 label).
+  int window_frames = 50;
   uint64_t train_seed_base = 0;
   uint64_t test_seed_base = 0;
   // The paper's protocol tests under unseen variation (Split::kTest). Split::kTrain gives

@@ -37,7 +37,7 @@ int64_t HistoryRowsEstimate(const sim::TaskSpec& t, const ExperimentOptions& o, 
 
 // How many tree fits and concept layers one seed of one task needs (for the progress bar).
 int64_t SeedUnits(const sim::TaskSpec& t, const ExperimentOptions& o) {
-  const int fpw = static_cast<int>(KeptFrames(sim::kWindowFrames, o.data.frame_stride).size());
+  const int fpw = static_cast<int>(KeptFrames(o.data.window_frames, o.data.frame_stride).size());
   const int frames = o.data.train_episodes * t.num_steps() * fpw;
   const int m = t.num_concepts();
   const int64_t hrows = HistoryRowsEstimate(t, o, fpw);

@@ -129,6 +129,7 @@ std::string ResultsJson(const ExperimentResults& r) {
               {"train_episodes", o.data.train_episodes},
               {"test_episodes_override", o.data.test_episodes},
               {"frame_stride", o.data.frame_stride},
+              {"window_frames", o.data.window_frames},
               {"concept_steps", o.concept_steps},
               {"main_depth", o.main_depth},
               {"depths", o.depths},
@@ -363,6 +364,10 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
                    "longest correct prefix / T, mean over test episodes, then mean ± population std over seeds. The "
                    "episodes are shared by all seeds; seed s sets the concept layer's initialisation and minibatches, "
                    "the tree's random_state and the SAGA shuffling."));
+  if (o.data.window_frames < sim::kWindowFrames)
+    add(absl::StrCat("\n**Diagnostic run: only the first ", o.data.window_frames,
+                     " frames of each 50-frame training window are used** (the paper uses all 50); the test "
+                     "decisions are unchanged."));
   add("");
   add("| Task | concepts | skills | steps | training frames (per window) | test episodes | λ | data s | methods s |");
   add("|---|---|---|---|---|---|---|---|---|");

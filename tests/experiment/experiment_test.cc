@@ -61,6 +61,22 @@ TEST(KeptFrames, StrideKeepsFrameZero) {
   EXPECT_EQ(KeptFrames(50, 1).size(), 50u);
   EXPECT_THAT(KeptFrames(50, 50), ElementsAre(0));
   EXPECT_EQ(FramesToEncode(sim::GetTask("coffee"), DataOptions{}), 5 * 11 * 50 + 5 * 11);
+  DataOptions first15;
+  first15.window_frames = 15;
+  first15.frame_stride = 5;
+  EXPECT_EQ(FramesToEncode(sim::GetTask("coffee"), first15), 5 * 11 * 3 + 5 * 11) << "frames 0, 5, 10";
+}
+
+TEST(CollectTaskData, RefusesABadWindowLength) {
+  auto enc = encoder::CreateEncoder({});
+  ASSERT_TRUE(enc.ok());
+  for (int bad : {0, 51}) {
+    DataOptions o;
+    o.window_frames = bad;
+    auto d = CollectTaskData(sim::GetTask("heat-bread"), **enc, o);
+    EXPECT_EQ(d.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(d.status().message(), HasSubstr("window frames must be in [1, 50]"));
+  }
 }
 
 TEST_F(ExperimentData, ShapesAndBookkeeping) {

@@ -16,7 +16,7 @@ namespace {
 
 constexpr char kUsage[] =
     "usage: ctree experiment --task TASK|all [--seeds 5] [--quick] --out DIR\n"
-    "                        [--threads 1] [--frame-stride 1] [--concept-steps 1000]\n"
+    "                        [--threads 1] [--frame-stride 1] [--window-frames 50] [--concept-steps 1000]\n"
     "                        [--train-episodes 5] [--test-episodes N] [--test-split test|train]\n"
     "                        [--encoder classic|onnx --onnx-model PATH [--onnx-output-layer L]]\n"
     "                        [--no-progress]\n"
@@ -39,6 +39,7 @@ constexpr char kUsage[] =
     "  --tiny              smaller still, for CI (3 training / 4 test episodes, every 10th frame)\n"
     "  --threads N         threads for rendering and encoding frames\n"
     "  --frame-stride K    keep every K-th frame of each 50-frame training window\n"
+    "  --window-frames N   train on the first N frames of each window only (diagnostic; paper: 50)\n"
     "  --concept-steps S   Adam steps of every concept layer\n"
     "  --encoder onnx      an ONNX image model instead of the classic encoder:\n"
     "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 224]\n"
@@ -83,6 +84,7 @@ absl::Status Experiment(Args& a) {
   RETURN_IF_ERROR(int_flag("seeds", &o.seeds, 1));
   RETURN_IF_ERROR(int_flag("threads", &o.data.threads, 1));
   RETURN_IF_ERROR(int_flag("frame-stride", &o.data.frame_stride, 1));
+  RETURN_IF_ERROR(int_flag("window-frames", &o.data.window_frames, 1));
   RETURN_IF_ERROR(int_flag("concept-steps", &o.concept_steps, 1));
   RETURN_IF_ERROR(int_flag("train-episodes", &o.data.train_episodes, 1));
   RETURN_IF_ERROR(int_flag("test-episodes", &o.data.test_episodes, 1));
