@@ -261,6 +261,20 @@ CREATE INDEX commands_by_episode ON commands (episode_id, step, sequence);
 CREATE INDEX commands_by_decision ON commands (decision_id);
 )sql";
 
+// Version 3: the final report of each episode run through the gateway (report is a
+// serialized concepttree.v1.EpisodeReport; the columns beside it are for queries).
+constexpr char kSchemaV3[] = R"sql(
+CREATE TABLE episode_reports (
+  episode_id       TEXT PRIMARY KEY NOT NULL REFERENCES episodes (episode_id),
+  report           BLOB NOT NULL,
+  mode             INTEGER NOT NULL DEFAULT 0,
+  completed        INTEGER NOT NULL DEFAULT 0,
+  completion_rate  REAL NOT NULL DEFAULT 0,
+  end_reason       TEXT NOT NULL DEFAULT '',
+  updated_ns       INTEGER NOT NULL
+);
+)sql";
+
 constexpr char kCreateVersionTable[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_version (
   version      INTEGER PRIMARY KEY NOT NULL,
@@ -284,6 +298,7 @@ const std::vector<Migration>& StoreMigrations() {
        "interventions, overrides",
        kSchemaV1},
       {2, "skill commands and their outcomes", kSchemaV2},
+      {3, "episode reports", kSchemaV3},
   };
   return *migrations;
 }

@@ -1594,4 +1594,55 @@ absl::StatusOr<std::vector<v1::CommandResult>> Store::ListCommands(const std::st
   return out;
 }
 
+// ---------------------------------------------------------------------------
+// Episode reports
+
+absl::StatusOr<v1::EpisodeReport> Store::PutEpisodeReport(const v1::EpisodeReport& report) {
+  if (report.episode_id().empty()) return absl::InvalidArgumentError("report.episode_id is empty");
+  if (report.running())
+    return absl::FailedPreconditionError(
+        absl::StrCat("episode ", Q(report.episode_id()), " is still running; store its report when it ends"));
+  if (!(report.completion_rate() >= 0.0 && report.completion_rate() <= 1.0))
+    return absl::InvalidArgumentError(absl::StrCat("report of episode ", Q(report.episode_id()), ": completion rate ",
+                                                   report.completion_rate(), " is outside [0, 1]"));
+  absl::MutexLock lock(&mu_);
+  Transaction txn(db_.get());
+  RETURN_IF_ERROR(txn.Begin());
+  ASSIGN_OR_RETURN(bool exists, Exists(*db_, "SELECT 1 FROM episodes WHERE episode_id = ?", report.episode_id()));
+  if (!exists)
+    return absl::FailedPreconditionError(
+        absl::StrCat("report.episode_id: episode ", Q(report.episode_id()), " does not exist (CreateEpisode first)"));
+  {
+    ASSIGN_OR_RETURN(Statement q, db_->Prepare("INSERT INTO episode_reports (episode_id, report, mode, completed, "
+                                               "completion_rate, end_reason, updated_ns) VALUES (?, ?, ?, ?, ?, ?, ?) "
+                                               "ON CONFLICT (episode_id) DO UPDATE SET report = excluded.report, "
+                                               "mode = excluded.mode, completed = excluded.completed, "
+                                               "completion_rate = excluded.completion_rate, "
+                                               "end_reason = excluded.end_reason, updated_ns = excluded.updated_ns"));
+    q.BindText(1, report.episode_id());
+    q.BindBlob(2, report.SerializeAsString());
+    q.BindInt64(3, report.mode());
+    q.BindBool(4, report.completed());
+    q.BindDouble(5, report.completion_rate());
+    q.BindText(6, report.end_reason());
+    q.BindInt64(7, NowNs());
+    RETURN_IF_ERROR(q.Run());
+  }
+  RETURN_IF_ERROR(txn.Commit());
+  return report;
+}
+
+absl::StatusOr<v1::EpisodeReport> Store::GetEpisodeReport(const std::string& episode_id) {
+  if (episode_id.empty()) return absl::InvalidArgumentError("episode_id is empty");
+  absl::MutexLock lock(&mu_);
+  ASSIGN_OR_RETURN(Statement q, db_->Prepare("SELECT report FROM episode_reports WHERE episode_id = ?"));
+  q.BindText(1, episode_id);
+  ASSIGN_OR_RETURN(bool row, q.Step());
+  if (!row) return absl::NotFoundError(absl::StrCat("episode ", Q(episode_id), " has no stored report"));
+  v1::EpisodeReport r;
+  if (!r.ParseFromString(q.ColumnBlob(0)))
+    return absl::DataLossError(absl::StrCat("the stored report of episode ", Q(episode_id), " does not parse"));
+  return r;
+}
+
 }  // namespace concepttree::store

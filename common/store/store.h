@@ -168,6 +168,11 @@ class Store {
   // two. Step, then sequence order; empty when there are none.
   absl::StatusOr<std::vector<v1::CommandResult>> ListCommands(const std::string& episode_id,
                                                               const std::string& decision_id);
+  // The final report of a stored episode (FAILED_PRECONDITION for an unknown episode or a
+  // report with running set); replaces an earlier report of the episode.
+  absl::StatusOr<v1::EpisodeReport> PutEpisodeReport(const v1::EpisodeReport& report);
+  // NOT_FOUND when the episode has no stored report.
+  absl::StatusOr<v1::EpisodeReport> GetEpisodeReport(const std::string& episode_id);
 
   // Directory of the content-addressed frame files ("" when images are BLOBs).
   const std::string& frames_dir() const { return frames_dir_; }

@@ -785,6 +785,7 @@ absl::StatusOr<v1::EpisodeReport> GatewayCore::RunEpisode(const v1::RunEpisodeRe
   const absl::Status s = RunSteps(e.get(), client_gone, &end_reason);
   if (!s.ok() && end_reason.empty()) end_reason = std::string(s.message());
   EndEpisode(e.get(), end_reason);
+  StoreReport(e.get());
   std::lock_guard<std::mutex> lock(mu_);
   return e->report;
 }
@@ -1241,6 +1242,28 @@ void GatewayCore::StoreCommand(Episode* e, const v1::CommandResult& c) {
                                  absl::StrCat("command ", c.command_id(), " not stored: ", last.ToString()));
   ev.set_command_id(c.command_id());
   EmitLocked(std::move(ev));
+}
+
+void GatewayCore::StoreReport(Episode* e) {
+  if (!peers_.put_report) return;
+  v1::EpisodeReport report;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    report = e->report;
+  }
+  absl::Status last;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(100 * attempt));
+    auto stored = peers_.put_report(report);
+    if (stored.ok()) return;
+    last = stored.status();
+    if (last.code() != absl::StatusCode::kUnavailable && last.code() != absl::StatusCode::kDeadlineExceeded &&
+        last.code() != absl::StatusCode::kResourceExhausted)
+      break;
+  }
+  Log(Fields({{"event", "report_not_stored"}, {"episode_id", e->id}, {"error", std::string(last.message())}}));
+  std::lock_guard<std::mutex> lock(mu_);
+  EmitLocked(EventFor(*e, "store_error", -1, absl::StrCat("episode report not stored: ", last.ToString())));
 }
 
 void GatewayCore::EndEpisode(Episode* e, const std::string& reason) {

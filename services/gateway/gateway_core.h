@@ -76,6 +76,8 @@ struct GatewayPeers {
   // store.PutCommand: every command's outcome (and every refusal to send one). Unset: not
   // stored (tests of the gateway alone).
   std::function<absl::StatusOr<v1::CommandResult>(const v1::CommandResult&)> put_command;
+  // store.PutEpisodeReport: the final report when an episode ends. Unset: not stored.
+  std::function<absl::StatusOr<v1::EpisodeReport>(const v1::EpisodeReport&)> put_report;
 };
 
 struct GatewayOptions {
@@ -202,6 +204,8 @@ class GatewayCore {
   // Persists a command's final state through peers_.put_command (a few tries; a failure is
   // logged and counted as an episode event, the robot is never held up by bookkeeping).
   void StoreCommand(Episode* e, const v1::CommandResult& c);
+  // Persists the final report (same tries and failure handling as StoreCommand).
+  void StoreReport(Episode* e);
   absl::Status RunSteps(Episode* e, const std::function<bool()>& client_gone, std::string* end_reason);
 
   const GatewayOptions options_;

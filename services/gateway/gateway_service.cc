@@ -36,6 +36,11 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
         "store.PutCommand", deadline_ms,
         [&](grpc::ClientContext* ctx, v1::CommandResult* out) { return store->PutCommand(ctx, c, out); });
   };
+  p.put_report = [store, deadline_ms](const v1::EpisodeReport& r) {
+    return UnaryCall<v1::EpisodeReport>(
+        "store.PutEpisodeReport", deadline_ms,
+        [&](grpc::ClientContext* ctx, v1::EpisodeReport* out) { return store->PutEpisodeReport(ctx, r, out); });
+  };
   // Frames are polled often while waiting: a short deadline keeps the loop responsive.
   p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) {
     return UnaryCall<v1::Frame>("ingest.GetLatestFrame", std::min(deadline_ms, 2000),

@@ -256,6 +256,18 @@ grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::
   return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id()), out->mutable_commands());
 }
 
+grpc::Status StoreServiceImpl::PutEpisodeReport(grpc::ServerContext* ctx, const v1::EpisodeReport* req,
+                                                v1::EpisodeReport* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutEpisodeReport(*req), out);
+}
+
+grpc::Status StoreServiceImpl::GetEpisodeReport(grpc::ServerContext* ctx, const v1::GetEpisodeReportRequest* req,
+                                                v1::EpisodeReport* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->GetEpisodeReport(req->episode_id()), out);
+}
+
 #undef CT_STORE_CHECK_CALL
 
 }  // namespace concepttree::services

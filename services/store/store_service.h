@@ -83,6 +83,10 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status PutCommand(grpc::ServerContext* ctx, const v1::CommandResult* req, v1::CommandResult* out) override;
   grpc::Status ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
                             v1::ListCommandsResponse* out) override;
+  grpc::Status PutEpisodeReport(grpc::ServerContext* ctx, const v1::EpisodeReport* req,
+                                v1::EpisodeReport* out) override;
+  grpc::Status GetEpisodeReport(grpc::ServerContext* ctx, const v1::GetEpisodeReportRequest* req,
+                                v1::EpisodeReport* out) override;
 
  private:
   store::Store* store_;

@@ -386,6 +386,19 @@ class ClosedLoop : public ::testing::Test {
       last_sequence = r.sequence();
     }
     ExpectStoredCommandsMatch(rep);
+    ExpectStoredReportMatches(rep);
+  }
+
+  // The store keeps the episode's final report, identical to the one RunEpisode returned.
+  static void ExpectStoredReportMatches(const v1::EpisodeReport& rep) {
+    v1::GetEpisodeReportRequest req;
+    req.set_episode_id(rep.episode_id());
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 5000);
+    v1::EpisodeReport stored;
+    const grpc::Status st = store_->GetEpisodeReport(&ctx, req, &stored);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_EQ(stored.SerializeAsString(), rep.SerializeAsString()) << stored.ShortDebugString();
   }
 
   static testing::LocalStack* stack_;
@@ -600,6 +613,15 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
   EXPECT_EQ(code, 0) << out;
   for (const char* kind : {"started", "awaiting_approval", "approved", "override", "ended"})
     EXPECT_THAT(out, HasSubstr(kind)) << out;
+  // The report, from the gateway, and from the store when the gateway cannot answer.
+  std::tie(code, out) = Ctree({"episode", "report", "supervised-cli", "--gateway", gw, "--store", st});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("step limit (2) reached"));
+  std::tie(code, out) = Ctree({"episode", "report", "supervised-cli", "--gateway", "127.0.0.1:1", "--store", st,
+                               "--deadline-ms", "2000"});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("(from the store"));
+  EXPECT_THAT(out, HasSubstr("step limit (2) reached"));
   // Bad input names the problem, with a non-zero exit.
   std::tie(code, out) = Ctree({"episode", "approve", "no-such-episode", "--gateway", gw});
   EXPECT_NE(code, 0);
@@ -625,6 +647,7 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
   }
   EXPECT_TRUE(Audit(rep.episode_id()).empty()) << "no decisions in record mode";
   ExpectStoredCommandsMatch(rep);  // the commands are stored, with no decision
+  ExpectStoredReportMatches(rep);
   v1::ListEpisodesRequest lr;
   lr.set_task(kTask);
   lr.set_split("train");

@@ -292,6 +292,10 @@ TEST(GatewayCore, AutonomousEpisodeSendsEveryCommandOnceInOrder) {
   EXPECT_TRUE(peers.predictions[2].expected_skill().empty()) << "no expected skill outside evaluation";
   EXPECT_EQ(peers.dry_runs, 1) << "one warm-up per episode, before the first decision";
   EXPECT_TRUE(peers.predictions[0].dry_run() == false);
+  // The final report went to the store, as returned.
+  ASSERT_EQ(peers.stored_reports.size(), 1u);
+  EXPECT_EQ(peers.stored_reports[0].SerializeAsString(), report->SerializeAsString());
+  EXPECT_FALSE(peers.stored_reports[0].running());
   // Every outcome went to the store, final and linked to its decision.
   ASSERT_EQ(peers.stored_commands.size(), 3u);
   for (int i = 0; i < 3; ++i) {

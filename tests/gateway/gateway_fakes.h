@@ -42,6 +42,7 @@ struct FakePeers {
   std::vector<v1::Episode> episodes;
   std::vector<v1::Override> overrides;
   std::vector<v1::CommandResult> stored_commands;  // what put_command received, in order
+  std::vector<v1::EpisodeReport> stored_reports;   // what put_report received
   std::vector<v1::PredictRequest> predictions;
   std::function<std::string(int step)> predict_skill;  // the policy's answer per step
   int frame_age_ms = 0;                                // how old the latest frame is
@@ -115,6 +116,11 @@ struct FakePeers {
       std::lock_guard<std::mutex> lock(mu);
       stored_commands.push_back(c);
       return c;
+    };
+    p.put_report = [this](const v1::EpisodeReport& r) -> absl::StatusOr<v1::EpisodeReport> {
+      std::lock_guard<std::mutex> lock(mu);
+      stored_reports.push_back(r);
+      return r;
     };
     return p;
   }

@@ -842,6 +842,44 @@ TEST_P(StoreTest, CommandsAreStoredWithTheirDecisionAndNeverChangeOnceEnded) {
   EXPECT_TRUE(store_->ListCommands("ep-none", "")->empty());
 }
 
+TEST_P(StoreTest, EpisodeReportsRoundTripAndOnlyFinalOnesAreStored) {
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-r")));
+  EXPECT_EQ(store_->GetEpisodeReport("ep-r").status().code(), absl::StatusCode::kNotFound);
+  v1::EpisodeReport r;
+  r.set_episode_id("ep-r");
+  r.set_task("heat-bread");
+  r.set_mode(v1::EPISODE_MODE_EVALUATION);
+  r.set_robot_id("panda-1");
+  r.set_running(true);
+  auto* st = r.add_steps();
+  st->set_step(0);
+  st->set_predicted_skill("open(microwave)");
+  st->set_expected_skill("open(microwave)");
+  st->set_executed_skill("open(microwave)");
+  st->set_command_state(v1::COMMAND_STATE_SUCCEEDED);
+  auto running = store_->PutEpisodeReport(r);
+  EXPECT_EQ(running.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(running.status().message(), HasSubstr("still running"));
+  r.set_running(false);
+  r.set_completed(false);
+  r.set_completion_rate(1.0 / 7);
+  r.set_end_reason("step limit (1) reached");
+  ASSERT_OK(store_->PutEpisodeReport(r));
+  auto back = store_->GetEpisodeReport("ep-r");
+  ASSERT_OK(back);
+  EXPECT_TRUE(MessageDifferencer::Equals(*back, r));
+  r.set_end_reason("replaced");
+  ASSERT_OK(store_->PutEpisodeReport(r));
+  EXPECT_EQ(store_->GetEpisodeReport("ep-r")->end_reason(), "replaced");
+
+  v1::EpisodeReport orphan = r;
+  orphan.set_episode_id("ep-404");
+  EXPECT_THAT(store_->PutEpisodeReport(orphan).status().message(), HasSubstr("episode 'ep-404' does not exist"));
+  r.set_completion_rate(1.5);
+  EXPECT_THAT(store_->PutEpisodeReport(r).status().message(), HasSubstr("outside [0, 1]"));
+  EXPECT_EQ(store_->GetEpisodeReport("ep-r")->end_reason(), "replaced") << "a refused write changes nothing";
+}
+
 TEST_P(StoreTest, AuditFiltersEachField) {
   AddModel("m1");
   AddModel("m2");

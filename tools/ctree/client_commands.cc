@@ -285,10 +285,11 @@ absl::Status Audit(Args& a) {
   ASSIGN_OR_RETURN(int limit, a.Int("limit", 100));
   req.set_limit(limit);
   const bool paths = a.Bool("paths");
+  const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
   grpc::ClientContext ctx;
-  services::SetDeadline(&ctx, ClientDeadline(a));
+  services::SetDeadline(&ctx, dl);
   auto reader = stub->Audit(&ctx, req);
   std::printf("%-36s %-22s %-4s %-28s %-28s %-6s %s\n", "decision", "episode", "step", "skill", "expected", "margin",
               "path");
@@ -398,6 +399,7 @@ absl::Status ExportModel(Args& a) {
   req.set_model_version(a.Get("model", ""));
   const std::string format = a.Get("format", "text");
   const std::string out = a.Get("out", "");
+  const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   if (req.task().empty() && req.model_version().empty()) return absl::InvalidArgumentError("give --task T or --model VERSION");
   if (format == "text") req.set_format(v1::EXPORT_FORMAT_TEXT);
@@ -405,7 +407,7 @@ absl::Status ExportModel(Args& a) {
   else if (format == "json") req.set_format(v1::EXPORT_FORMAT_JSON);
   else return absl::InvalidArgumentError(absl::StrCat("unknown --format '", format, "' (text, dot or json)"));
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::ExportResponse r, UnaryCall<v1::ExportResponse>("policy.Export", ClientDeadline(a), [&](grpc::ClientContext* c, v1::ExportResponse* o) {
+  ASSIGN_OR_RETURN(v1::ExportResponse r, UnaryCall<v1::ExportResponse>("policy.Export", dl, [&](grpc::ClientContext* c, v1::ExportResponse* o) {
                      return stub->Export(c, req, o);
                    }));
   if (out.empty()) {

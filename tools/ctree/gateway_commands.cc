@@ -39,8 +39,11 @@ void PrintReport(const v1::EpisodeReport& r) {
                 s.expected_skill().c_str(), s.executed_skill().c_str(), StateName(s.command_state()).c_str(),
                 s.decision_id().c_str(), s.overridden() ? "  [override]" : "",
                 s.reason().empty() ? "" : ("  " + s.reason()).c_str());
-  std::printf("completed: %s   completion rate: %.3f   end: %s\n", r.completed() ? "yes" : "no", r.completion_rate(),
-              r.end_reason().c_str());
+  if (r.mode() == v1::EPISODE_MODE_EVALUATION)
+    std::printf("completed: %s   completion rate: %.3f   end: %s\n", r.completed() ? "yes" : "no", r.completion_rate(),
+                r.end_reason().c_str());
+  else
+    std::printf("completed: %s   end: %s\n", r.completed() ? "yes" : "no", r.end_reason().c_str());
 }
 
 absl::Status Run(Args& a) {
@@ -69,25 +72,42 @@ absl::Status Run(Args& a) {
 
 absl::Status Report(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   if (a.positional().size() != 1) return absl::InvalidArgumentError("give one episode id: ctree episode report ID");
   v1::GetEpisodeReportRequest req;
   req.set_episode_id(a.positional()[0]);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  ASSIGN_OR_RETURN(v1::EpisodeReport r, UnaryCall<v1::EpisodeReport>("gateway.GetEpisodeReport", ClientDeadline(a),
-                                                                     [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
-                                                                       return stub->GetEpisodeReport(c, req, o);
-                                                                     }));
-  PrintReport(r);
+  auto live = UnaryCall<v1::EpisodeReport>("gateway.GetEpisodeReport", dl,
+                                           [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
+                                             return stub->GetEpisodeReport(c, req, o);
+                                           });
+  if (live.ok()) {
+    PrintReport(*live);
+    return absl::OkStatus();
+  }
+  // The gateway keeps recent episodes in memory only; ended ones are in the store.
+  if (live.status().code() != absl::StatusCode::kNotFound && live.status().code() != absl::StatusCode::kUnavailable)
+    return live.status();
+  auto store = v1::StoreService::NewStub(MakeChannel(addr.store));
+  auto stored = UnaryCall<v1::EpisodeReport>("store.GetEpisodeReport", dl,
+                                             [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
+                                               return store->GetEpisodeReport(c, req, o);
+                                             });
+  if (!stored.ok())
+    return absl::Status(stored.status().code(), absl::StrCat(live.status().message(), "; ", stored.status().message()));
+  std::printf("(from the store: the gateway no longer holds this episode)\n");
+  PrintReport(*stored);
   return absl::OkStatus();
 }
 
 absl::Status Robots(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   v1::ListRobotsRequest req;
-  ASSIGN_OR_RETURN(v1::ListRobotsResponse r, UnaryCall<v1::ListRobotsResponse>("gateway.ListRobots", ClientDeadline(a),
+  ASSIGN_OR_RETURN(v1::ListRobotsResponse r, UnaryCall<v1::ListRobotsResponse>("gateway.ListRobots", dl,
                                                                               [&](grpc::ClientContext* c, v1::ListRobotsResponse* o) {
                                                                                 return stub->ListRobots(c, req, o);
                                                                               }));
@@ -100,6 +120,7 @@ absl::Status Robots(Args& a) {
 
 absl::Status EStop(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   const std::string robot = a.Get("robot", "");
   const bool reset = a.Bool("reset");
   const std::string reason = a.Get("reason", "operator e-stop from ctree");
@@ -109,7 +130,7 @@ absl::Status EStop(Args& a) {
     v1::ResetEStopRequest req;
     req.set_robot_id(robot);
     req.set_operator_id("ctree");
-    RETURN_IF_ERROR(UnaryCall<v1::ResetEStopResponse>("gateway.ResetEStop", ClientDeadline(a),
+    RETURN_IF_ERROR(UnaryCall<v1::ResetEStopResponse>("gateway.ResetEStop", dl,
                                                       [&](grpc::ClientContext* c, v1::ResetEStopResponse* o) {
                                                         return stub->ResetEStop(c, req, o);
                                                       })
@@ -145,6 +166,7 @@ void PrintOutcome(const v1::StepOutcome& s) {
 
 absl::Status Approve(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   v1::ApproveRequest req;
   req.set_decision_id(a.Get("decision", ""));
   req.set_operator_id(a.Get("operator", "ctree"));
@@ -152,7 +174,7 @@ absl::Status Approve(Args& a) {
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode approve EPISODE_ID"));
   req.set_episode_id(id);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  ASSIGN_OR_RETURN(v1::ApproveResponse r, UnaryCall<v1::ApproveResponse>("gateway.Approve", ClientDeadline(a),
+  ASSIGN_OR_RETURN(v1::ApproveResponse r, UnaryCall<v1::ApproveResponse>("gateway.Approve", dl,
                                                                         [&](grpc::ClientContext* c, v1::ApproveResponse* o) {
                                                                           return stub->Approve(c, req, o);
                                                                         }));
@@ -162,6 +184,7 @@ absl::Status Approve(Args& a) {
 
 absl::Status Override(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   v1::OverrideRequest req;
   ASSIGN_OR_RETURN(std::string skill, a.Required("skill"));
   req.set_skill(skill);
@@ -173,7 +196,7 @@ absl::Status Override(Args& a) {
   req.set_episode_id(id);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   ASSIGN_OR_RETURN(v1::OverrideResponse r,
-                   UnaryCall<v1::OverrideResponse>("gateway.Override", ClientDeadline(a),
+                   UnaryCall<v1::OverrideResponse>("gateway.Override", dl,
                                                    [&](grpc::ClientContext* c, v1::OverrideResponse* o) {
                                                      return stub->Override(c, req, o);
                                                    }));
@@ -183,6 +206,7 @@ absl::Status Override(Args& a) {
 
 absl::Status PauseResumeAbort(Args& a, const std::string& what) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   const std::string reason = a.Get("reason", "operator abort from ctree");
   RETURN_IF_ERROR(a.CheckAllUsed());
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, ("ctree episode " + what + " EPISODE_ID").c_str()));
@@ -191,20 +215,20 @@ absl::Status PauseResumeAbort(Args& a, const std::string& what) {
   if (what == "pause") {
     v1::PauseRequest req;
     req.set_episode_id(id);
-    s = UnaryCall<v1::PauseResponse>("gateway.Pause", ClientDeadline(a), [&](grpc::ClientContext* c, v1::PauseResponse* o) {
+    s = UnaryCall<v1::PauseResponse>("gateway.Pause", dl, [&](grpc::ClientContext* c, v1::PauseResponse* o) {
           return stub->Pause(c, req, o);
         }).status();
   } else if (what == "resume") {
     v1::ResumeRequest req;
     req.set_episode_id(id);
-    s = UnaryCall<v1::ResumeResponse>("gateway.Resume", ClientDeadline(a),
+    s = UnaryCall<v1::ResumeResponse>("gateway.Resume", dl,
                                       [&](grpc::ClientContext* c, v1::ResumeResponse* o) { return stub->Resume(c, req, o); })
             .status();
   } else {
     v1::AbortEpisodeRequest req;
     req.set_episode_id(id);
     req.set_reason(reason);
-    s = UnaryCall<v1::AbortEpisodeResponse>("gateway.AbortEpisode", ClientDeadline(a),
+    s = UnaryCall<v1::AbortEpisodeResponse>("gateway.AbortEpisode", dl,
                                             [&](grpc::ClientContext* c, v1::AbortEpisodeResponse* o) {
                                               return stub->AbortEpisode(c, req, o);
                                             })
@@ -260,13 +284,14 @@ absl::Status Watch(Args& a) {
 // The commands the gateway stored for an episode: what the arm was told, and what happened.
 absl::Status Commands(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode commands EPISODE_ID"));
   v1::ListCommandsRequest req;
   req.set_episode_id(id);
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
   ASSIGN_OR_RETURN(v1::ListCommandsResponse r,
-                   UnaryCall<v1::ListCommandsResponse>("store.ListCommands", ClientDeadline(a),
+                   UnaryCall<v1::ListCommandsResponse>("store.ListCommands", dl,
                                                        [&](grpc::ClientContext* c, v1::ListCommandsResponse* o) {
                                                          return stub->ListCommands(c, req, o);
                                                        }));
