@@ -26,3 +26,17 @@ protobuf_generate(TARGET ct_grpc LANGUAGE grpc
   PLUGIN "protoc-gen-grpc=${CT_GRPC_CPP_PLUGIN}"
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
+
+# The server reflection protocol for test clients only: gRPC's reflection library (which every
+# service links) defines the same messages, so the two never meet in one binary.
+add_library(ct_reflection_client grpc/reflection/v1alpha/reflection.proto)
+target_link_libraries(ct_reflection_client PUBLIC protobuf::libprotobuf gRPC::grpc++)
+protobuf_generate(TARGET ct_reflection_client LANGUAGE cpp
+  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+  PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
+protobuf_generate(TARGET ct_reflection_client LANGUAGE grpc
+  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+  PLUGIN "protoc-gen-grpc=${CT_GRPC_CPP_PLUGIN}"
+  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+  PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
+target_include_directories(ct_reflection_client PUBLIC ${CMAKE_BINARY_DIR})

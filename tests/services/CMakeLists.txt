@@ -6,3 +6,14 @@ if(TARGET ct_sim)
   ct_add_test(NAME stack_integration_test SOURCES stack_integration_test.cc
     LIBS ct_test_stack ct_sim ct_image ct_grpc LABELS "service")
 endif()
+# Health, reflection and SIGTERM of every service binary, from a client that does not link
+# gRPC's reflection library (see the test's header).
+ct_add_test(NAME service_reflection_test SOURCES reflection_test.cc
+  LIBS ct_reflection_client ct_grpc LABELS "service")
+if(TARGET service_reflection_test)
+  foreach(bin store_service concept_service policy_service ingest_service trainer_service gateway_service)
+    if(TARGET ${bin})
+      add_dependencies(service_reflection_test ${bin})
+    endif()
+  endforeach()
+endif()
