@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# The README's main command, scripts/demo.sh --quick, end to end on the built binaries:
+# exit 0, the report folder's files with sane contents, and no process left behind.
+# usage: demo_quick_test.sh SOURCE_DIR BINARY_DIR PYTHON
+set -euo pipefail
+src="$1"; bin="$2"; python="$3"
+tmp="$(mktemp -d /tmp/ct_demo_test_XXXXXX)"
+trap 'rm -rf "$tmp"' EXIT
+# Six consecutive free loopback ports (other tests pick random free ports too).
+base=$("$python" - <<'PY'
+import random, socket
+for _ in range(200):
+    b = random.randrange(20000, 60000)
+    socks = []
+    try:
+        for p in range(b, b + 6):
+            s = socket.socket(); s.bind(("127.0.0.1", p)); socks.append(s)
+        print(b); break
+    except OSError:
+        pass
+    finally:
+        for s in socks: s.close()
+PY
+)
+start=$(date +%s)
+if ! CT_DEMO_NO_BUILD=1 CT_DEMO_BUILD_DIR="$bin" CT_DEMO_BASE_PORT="$base" \
+    "$src/scripts/demo.sh" --quick --out "$tmp/demo" > "$tmp/log" 2>&1; then
+  tail -60 "$tmp/log"
+  echo "demo.sh --quick failed"
+  exit 1
+fi
+echo "demo.sh --quick: $(( $(date +%s) - start )) s (ports $base..$((base + 5)))"
+r="$tmp/demo/report"
+for f in completion_rates.txt heat-bread.tree.txt heat-bread-eval-1.txt heat-bread-eval-1.decisions.txt \
+         heat-bread-eval-1.commands.txt heat-bread-train-1.txt heat-bread.training.txt heat-bread.diagnosis.txt \
+         audit_summary.txt; do
+  [[ -s "$r/$f" ]] || { echo "missing or empty: $f"; ls -la "$r"; exit 1; }
+done
+"$python" - "$r" <<'PY'
+import os, sys
+r = sys.argv[1]
+rows = [l.split() for l in open(os.path.join(r, "completion_rates.txt")).read().splitlines()[1:]]
+assert len(rows) == 1 and rows[0][0] == "heat-bread", rows
+cr = float(rows[0][2])
+assert 0.0 <= cr <= 1.0, cr
+assert int(rows[0][4]) == 2, rows
+eval1 = open(os.path.join(r, "heat-bread-eval-1.txt")).read()
+assert "SUCCEEDED" in eval1 and "completion rate:" in eval1, eval1
+cmds = open(os.path.join(r, "heat-bread-eval-1.commands.txt")).read()
+import re
+m = re.search(r"(\d+) command\(s\)", cmds)
+assert m and 1 <= int(m.group(1)) <= 7, cmds
+dec = open(os.path.join(r, "heat-bread-eval-1.decisions.txt")).read()
+assert "<=" in dec or ">" in dec, dec[:500]
+train = open(os.path.join(r, "heat-bread.training.txt")).read()
+assert "registered" in train, train[-500:]
+summary = open(os.path.join(r, "audit_summary.txt")).read()
+assert "decisions:" in summary and "heat-bread-1" in summary, summary
+print("report ok: CR", cr)
+PY
+grep -q '"event":"window_labeled"' "$tmp/demo/var/logs/sim_controller_panda-rec-heat-bread.log" \
+  || { echo "the recording controller labelled no window"; exit 1; }
+# Nothing the demo started is still running.
+if pgrep -f -- "$tmp/demo" > /dev/null; then
+  echo "processes left behind:"; pgrep -af -- "$tmp/demo"; exit 1
+fi
+echo "ok"
