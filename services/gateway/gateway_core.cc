@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "common/util/uuid.h"
+#include "services/common/log_fields.h"
 
 namespace concepttree::services {
 namespace {
@@ -48,11 +49,8 @@ int64_t MsSince(Clock::time_point t) {
   return std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t).count();
 }
 
-// JSON object fields without the braces, for LogLine.
-std::string Fields(const Json& j) {
-  const std::string s = j.dump();
-  return s.size() >= 2 ? s.substr(1, s.size() - 2) : "";
-}
+using services::LogFields;
+std::string Fields(const Json& j) { return LogFields(j); }
 
 std::string StateWord(v1::CommandState s) {
   switch (s) {
@@ -1222,19 +1220,30 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
   return c->result;
 }
 
-void GatewayCore::StoreCommand(Episode* e, const v1::CommandResult& c) {
-  if (!peers_.put_command) return;
+namespace {
+// A few tries for a store write: transient failures (unavailable, deadline, overload) are
+// retried with a short back-off; a refusal does not get better by retrying.
+template <typename T>
+absl::Status PersistWithRetries(const std::function<absl::StatusOr<T>()>& put) {
   absl::Status last;
   for (int attempt = 0; attempt < 3; ++attempt) {
     if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(100 * attempt));
-    auto stored = peers_.put_command(c);
-    if (stored.ok()) return;
+    auto stored = put();
+    if (stored.ok()) return absl::OkStatus();
     last = stored.status();
-    // A refusal (bad row, unknown decision) does not get better by retrying.
     if (last.code() != absl::StatusCode::kUnavailable && last.code() != absl::StatusCode::kDeadlineExceeded &&
         last.code() != absl::StatusCode::kResourceExhausted)
       break;
   }
+  return last;
+}
+}  // namespace
+
+void GatewayCore::StoreCommand(Episode* e, const v1::CommandResult& c) {
+  if (!peers_.put_command) return;
+  const absl::Status last =
+      PersistWithRetries<v1::CommandResult>([&] { return peers_.put_command(c); });
+  if (last.ok()) return;
   Log(Fields({{"event", "command_not_stored"}, {"command_id", c.command_id()}, {"episode_id", e->id},
               {"error", std::string(last.message())}}));
   std::lock_guard<std::mutex> lock(mu_);
@@ -1251,16 +1260,9 @@ void GatewayCore::StoreReport(Episode* e) {
     std::lock_guard<std::mutex> lock(mu_);
     report = e->report;
   }
-  absl::Status last;
-  for (int attempt = 0; attempt < 3; ++attempt) {
-    if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(100 * attempt));
-    auto stored = peers_.put_report(report);
-    if (stored.ok()) return;
-    last = stored.status();
-    if (last.code() != absl::StatusCode::kUnavailable && last.code() != absl::StatusCode::kDeadlineExceeded &&
-        last.code() != absl::StatusCode::kResourceExhausted)
-      break;
-  }
+  const absl::Status last =
+      PersistWithRetries<v1::EpisodeReport>([&] { return peers_.put_report(report); });
+  if (last.ok()) return;
   Log(Fields({{"event", "report_not_stored"}, {"episode_id", e->id}, {"error", std::string(last.message())}}));
   std::lock_guard<std::mutex> lock(mu_);
   EmitLocked(EventFor(*e, "store_error", -1, absl::StrCat("episode report not stored: ", last.ToString())));

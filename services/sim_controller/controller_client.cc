@@ -6,16 +6,14 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "services/common/log_fields.h"
 #include "services/common/rpc.h"
 #include "services/common/server.h"
 
 namespace concepttree::simctl {
 namespace {
 
-std::string Fields(const nlohmann::json& j) {
-  const std::string s = j.dump();
-  return s.size() >= 2 ? s.substr(1, s.size() - 2) : "";
-}
+std::string Fields(const nlohmann::json& j) { return services::LogFields(j); }
 
 bool PastWallDeadline(const google::protobuf::Timestamp& ts) {
   if (ts.seconds() == 0 && ts.nanos() == 0) return false;

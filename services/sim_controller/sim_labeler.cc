@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "services/common/log_fields.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::simctl {
@@ -13,10 +14,7 @@ namespace concepttree::simctl {
 namespace {
 using Clock = std::chrono::steady_clock;
 
-std::string Fields(const nlohmann::json& j) {
-  std::string s = j.dump();
-  return s.substr(1, s.size() - 2);  // LogLine wants the fields without braces
-}
+std::string Fields(const nlohmann::json& j) { return services::LogFields(j); }
 }  // namespace
 
 LabelingBackend::LabelingBackend(SimCell* cell, std::unique_ptr<v1::StoreService::StubInterface> store,
