@@ -10,3 +10,6 @@ target_link_libraries(ct_sim
   PRIVATE absl::strings absl::str_format opencv_imgproc)
 # The renderer's inner loops are hot (a few ms per frame): optimise even in Debug builds.
 set_source_files_properties(draw.cc render.cc PROPERTIES COMPILE_OPTIONS "-O2")
+# The tasks as protobuf messages, for the store and the clients (ct_sim itself has no protos).
+add_library(ct_sim_proto task_proto.cc)
+target_link_libraries(ct_sim_proto PUBLIC ct_sim ct_proto)

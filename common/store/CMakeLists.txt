@@ -14,4 +14,4 @@ add_library(ct_store
   store.cc)
 target_link_libraries(ct_store
   PUBLIC ct_proto ct_model_proto SQLite::SQLite3 absl::status absl::statusor absl::synchronization absl::time
-  PRIVATE ct_model ct_sim ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)
+  PRIVATE ct_model ct_sim ct_sim_proto ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)

@@ -15,6 +15,7 @@
 #include "common/sim/episode.h"
 #include "common/sim/episode_io.h"
 #include "common/sim/task.h"
+#include "common/sim/task_proto.h"
 #include "common/store/frame_files.h"
 #include "common/store/store.h"
 #include "common/util/csv.h"
@@ -163,17 +164,7 @@ absl::StatusOr<ImportPlan> ReadPlan(const std::filesystem::path& dir) {
 
   // The task's library, for a store that has none yet.
   const sim::TaskSpec& spec = ep.spec();
-  v1::SkillLibrary& lib = plan.library;
-  lib.set_task(spec.id);
-  for (const std::string& name : spec.skills) {
-    v1::Skill* sk = lib.add_skills();
-    sk->set_name(name);
-    if (absl::StatusOr<sim::SkillCall> call = sim::ParseSkill(name); call.ok()) {
-      sk->set_verb(call->verb);
-      for (const std::string& a : call->args) sk->add_args(a);
-    }
-  }
-  for (const std::string& name : spec.expert_sequence) lib.add_expert_sequence(name);
+  plan.library = sim::SkillLibraryProto(spec);
   return plan;
 }
 

@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "common/sim/task.h"
+#include "common/sim/task_proto.h"
 #include "common/tree/export.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
@@ -113,17 +114,7 @@ absl::Status StoreInitTask(Args& a) {
     return absl::OkStatus();
   }
   if (have_lib.status().code() != absl::StatusCode::kNotFound) return have_lib.status();
-  v1::SkillLibrary lib;
-  lib.set_task(spec->id);
-  for (const std::string& name : spec->skills) {
-    v1::Skill* sk = lib.add_skills();
-    sk->set_name(name);
-    if (auto call = sim::ParseSkill(name); call.ok()) {
-      sk->set_verb(call->verb);
-      for (const std::string& arg : call->args) sk->add_args(arg);
-    }
-  }
-  for (const std::string& name : spec->expert_sequence) lib.add_expert_sequence(name);
+  const v1::SkillLibrary lib = sim::SkillLibraryProto(*spec);
   ASSIGN_OR_RETURN(v1::SkillLibrary stored, UnaryCall<v1::SkillLibrary>("store.PutSkillLibrary", dl,
                                                                          [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
                                                                            return stub->PutSkillLibrary(c, lib, o);
