@@ -96,6 +96,10 @@ absl::Status ValidateOptions(const TrainOptions& o) {
   if (o.num_skills < 0) {
     return absl::InvalidArgumentError(absl::StrCat("num_skills must be >= 0, got ", o.num_skills));
   }
+  if (!(o.weight_decay >= 0.0) || !std::isfinite(o.weight_decay))
+    return absl::InvalidArgumentError(absl::StrCat("weight_decay must be finite and >= 0, got ", o.weight_decay));
+  if (!(o.label_smoothing >= 0.0 && o.label_smoothing < 0.5))
+    return absl::InvalidArgumentError(absl::StrCat("label_smoothing must be in [0, 0.5), got ", o.label_smoothing));
   if (o.progress_every <= 0) {
     return absl::InvalidArgumentError(
         absl::StrCat("progress_every must be > 0, got ", o.progress_every));
@@ -196,6 +200,7 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
 
     Hb = H(idx, Eigen::all);
     Yb = Y(idx, Eigen::all);
+    if (options.label_smoothing > 0) Yb = (Yb.array() * (1.0 - options.label_smoothing) + 0.5 * options.label_smoothing).matrix();
     sb.clear();
     if (!skills.empty()) {
       sb.reserve(take);
@@ -209,6 +214,8 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
                                               ") at step ", step, "; bce=", parts.bce,
                                               " ce=", parts.ce));
     }
+
+    if (options.weight_decay > 0) g.W += options.weight_decay * result.layer.W;
 
     bias1 *= options.beta1;
     bias2 *= options.beta2;
@@ -231,6 +238,19 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
   result.final_full =
       internal::LossAndGradientsUnchecked(result.layer, result.head, H, Y, skills, config, nullptr);
   return result;
+}
+
+absl::StatusOr<TrainResult> TrainWithTransform(const FeatureTransform& transform, const Eigen::MatrixXd& H,
+                                               const Eigen::MatrixXd& Y, const std::vector<int>& skills,
+                                               const TrainOptions& options) {
+  if (transform.input_dim() != H.cols())
+    return absl::InvalidArgumentError(absl::StrCat("the feature transform was fitted on ", transform.input_dim(),
+                                                   "-d features but these are ", H.cols(), "-d"));
+  if (options.initial_layer.has_value())
+    return absl::InvalidArgumentError("TrainWithTransform does not take a warm-start layer");
+  ASSIGN_OR_RETURN(TrainResult r, Train(transform.Apply(H), Y, skills, options));
+  r.layer = transform.FoldIntoLayer(r.layer);
+  return r;
 }
 
 }  // namespace concepttree::concept_layer

@@ -45,6 +45,7 @@
 #include "Eigen/Dense"
 #include "absl/status/statusor.h"
 #include "common/concept/concept_layer.h"
+#include "common/concept/feature_transform.h"
 
 namespace concepttree::concept_layer {
 
@@ -68,6 +69,10 @@ struct TrainOptions {
   uint64_t seed = 0;
   // Number of skills K. 0: max(skills) + 1 (1 if skills are empty).
   int num_skills = 0;
+  // L2 penalty on W added to its gradient (torch.optim.Adam's weight_decay); 0 = none.
+  double weight_decay = 0.0;
+  // Label smoothing for noisy 0/1 supervision: targets y (1 - eps) + eps / 2, eps in [0, 0.5).
+  double label_smoothing = 0.0;
 
   // Warm start (shapes must match the data). Unset: fresh initialisation.
   std::optional<ConceptLayer> initial_layer;
@@ -95,6 +100,12 @@ struct TrainResult {
 // the cancel flag was raised (the message says after which step).
 absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixXd& Y,
                                   const std::vector<int>& skills, const TrainOptions& options);
+
+// Train on transform.Apply(H) and fold the transform into the result, so result.layer reads
+// raw features H (feature_transform.h). The transform must have been fitted on d = H.cols().
+absl::StatusOr<TrainResult> TrainWithTransform(const FeatureTransform& transform, const Eigen::MatrixXd& H,
+                                               const Eigen::MatrixXd& Y, const std::vector<int>& skills,
+                                               const TrainOptions& options);
 
 // The initial parameters Train() would use for (d, M, K, seed).
 ConceptLayer InitialLayer(int input_dim, int num_concepts, uint64_t seed);

@@ -59,4 +59,20 @@ void L2NormalizeInPlace(std::vector<float>& values) {
   for (float& v : values) v *= inv;
 }
 
+std::string_view PoolingName(EncoderSpec::Pooling p) {
+  switch (p) {
+    case EncoderSpec::Pooling::kPyramid: return "pyramid";
+    case EncoderSpec::Pooling::kGlobal: return "global";
+    case EncoderSpec::Pooling::kFlatten: return "flatten";
+  }
+  return "?";
+}
+
+absl::StatusOr<EncoderSpec::Pooling> ParsePooling(std::string_view name) {
+  for (auto p : {EncoderSpec::Pooling::kPyramid, EncoderSpec::Pooling::kGlobal, EncoderSpec::Pooling::kFlatten})
+    if (name == PoolingName(p)) return p;
+  return absl::InvalidArgumentError(
+      absl::StrFormat("unknown pooling '%s' (pyramid, global or flatten)", name));
+}
+
 }  // namespace concepttree::encoder

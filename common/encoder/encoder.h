@@ -46,6 +46,8 @@ struct FeatureVector {
 
 inline constexpr std::string_view kClassicKind = "classic";
 inline constexpr std::string_view kOnnxKind = "onnx";
+// EncoderSpec::output_layer value that selects the network output.
+inline constexpr std::string_view kNetworkOutput = "<output>";
 
 struct EncoderSpec {
   // "classic" or "onnx".
@@ -58,13 +60,17 @@ struct EncoderSpec {
   // onnx). The classic encoder always works at 256x256 and accepts only 0 or
   // 256 here.
   int input_size = 0;
-  // Layer whose output is the feature; empty = the network's output.
-  // OpenCV 4.6 names ONNX layers "onnx_node!<node name>" when the node has a
-  // name, e.g. "onnx_node!Reshape_103" for MobileNetV2's 1280-d features.
+  // Layer whose output is the feature. Empty = the last 4-D float feature map with a
+  // spatial extent of at least 2x2 (for a CNN classifier: the last convolutional block
+  // before global pooling), or the network output when there is none; kNetworkOutput =
+  // the network output. OpenCV 4.6 names ONNX layers "onnx_node!<node name>" when the node
+  // has a name, e.g. "onnx_node!627_DequantizeLinear" for MobileNetV2-int8's 1280x7x7 map.
   std::string output_layer;
-  // When the chosen output is 4-D (N x C x H x W): true = average over H, W
-  // (C-d features); false = flatten (C*H*W-d).
-  bool global_average_pool = true;
+  // What happens to a 4-D output (N x C x H x W): kPyramid = channel means over the whole
+  // map and over the cells of a 2x2 and a 3x3 grid (14·C values: where things are, not only
+  // what is there), kGlobal = channel means (C), kFlatten = every value (C·H·W).
+  enum class Pooling { kPyramid, kGlobal, kFlatten };
+  Pooling pooling = Pooling::kPyramid;
   // Quantised models: OpenCV 4.6 returns some layers of an int8 (QLinear*)
   // model as int8 codes (CV_8S) and does not expose their scale. Set the
   // scale > 0 to dequantise them as (code - zero_point) * scale; the values
@@ -111,6 +117,10 @@ class Encoder {
 // or inconsistent options, NotFound for a missing model file, and the ONNX
 // encoder's load errors (see onnx_encoder.h).
 absl::StatusOr<std::unique_ptr<Encoder>> CreateEncoder(const EncoderSpec& spec);
+
+// "pyramid", "global", "flatten" and back; ParsePooling names the valid values on error.
+std::string_view PoolingName(EncoderSpec::Pooling p);
+absl::StatusOr<EncoderSpec::Pooling> ParsePooling(std::string_view name);
 
 // Scales `values` to unit L2 norm in place; leaves an all-zero vector as is.
 void L2NormalizeInPlace(std::vector<float>& values);

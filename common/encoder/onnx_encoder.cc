@@ -41,6 +41,51 @@ std::string ShapeString(const cv::Mat& m) {
 
 }  // namespace
 
+std::vector<float> PoolFeatureMap(const float* map, int channels, int height, int width, bool pyramid) {
+  std::vector<float> out;
+  const int levels = pyramid ? 3 : 1;
+  for (int g = 1; g <= levels; ++g) {
+    for (int gy = 0; gy < g; ++gy) {
+      for (int gx = 0; gx < g; ++gx) {
+        // Cell rows [gy*H/g, (gy+1)*H/g), columns likewise; a cell has at least one pixel.
+        const int y0 = gy * height / g, y1 = std::max(y0 + 1, (gy + 1) * height / g);
+        const int x0 = gx * width / g, x1 = std::max(x0 + 1, (gx + 1) * width / g);
+        const double area = static_cast<double>(y1 - y0) * (x1 - x0);
+        for (int c = 0; c < channels; ++c) {
+          const float* plane = map + static_cast<size_t>(c) * height * width;
+          double sum = 0.0;
+          for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) sum += plane[static_cast<size_t>(y) * width + x];
+          out.push_back(static_cast<float>(sum / area));
+        }
+      }
+    }
+  }
+  return out;
+}
+
+std::string OnnxEncoder::LastFeatureMap() const {
+  // One forward pass of a blank image with every layer as an output (OpenCV's static shape
+  // inference is wrong for models with dynamic spatial sizes), then walk back in graph
+  // order to the first 4-D map of at least 2x2 whose values are float (an int8 model's
+  // quantised maps come as codes without their scale; its Dequantize layers give floats).
+  const int s = input_size_;
+  const std::vector<std::string> names = net_.getLayerNames();
+  std::vector<cv::Mat> outs;
+  try {
+    const int shape[4] = {1, 3, s, s};
+    net_.setInput(cv::Mat(4, shape, CV_32F, cv::Scalar(0)));
+    net_.forward(outs, names);
+  } catch (const cv::Exception&) {
+    return "";
+  }
+  for (size_t i = std::min(names.size(), outs.size()); i-- > 0;) {
+    const cv::Mat& m = outs[i];
+    if (m.dims == 4 && m.size[2] >= 2 && m.size[3] >= 2 && m.depth() == CV_32F) return names[i];
+  }
+  return "";
+}
+
 absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSpec& spec) {
   if (spec.model_path.empty()) {
     return absl::InvalidArgumentError(
@@ -108,7 +153,11 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
   encoder->net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   encoder->net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
 
-  if (!spec.output_layer.empty() && encoder->net_.getLayerId(spec.output_layer) < 0) {
+  if (spec.output_layer == kNetworkOutput) {
+    encoder->spec_.output_layer.clear();
+  } else if (spec.output_layer.empty()) {
+    encoder->spec_.output_layer = encoder->LastFeatureMap();
+  } else if (encoder->net_.getLayerId(spec.output_layer) < 0) {
     const std::vector<std::string> names = encoder->net_.getLayerNames();
     const size_t shown = std::min<size_t>(names.size(), 8);
     const std::vector<std::string> tail(names.end() - static_cast<std::ptrdiff_t>(shown),
@@ -130,8 +179,7 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
           "ONNX model '%s' loaded but a test forward pass (1x3x%dx%d, output '%s') "
           "failed: %s",
           spec.model_path, input_size, input_size,
-          spec.output_layer.empty() ? "<network output>" : spec.output_layer,
-          status.message()));
+          encoder->output_layer(), status.message()));
     }
     encoder->dim_ = static_cast<int>(probe.front().values.size());
   }
@@ -139,8 +187,8 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
   encoder->id_ = spec.id.empty() ? "onnx:" + path.stem().string() : spec.id;
   encoder->version_ = absl::StrFormat(
       "model=fnv1a64:%016x;input=%d;layer=%s;pool=%s;l2=%d;mean=%g,%g,%g;std=%g,%g,%g",
-      Fnv1a64(bytes), input_size, spec.output_layer.empty() ? "<output>" : spec.output_layer,
-      spec.global_average_pool ? "gap" : "flatten", spec.l2_normalize ? 1 : 0, spec.mean[0],
+      Fnv1a64(bytes), input_size, encoder->output_layer(),
+      std::string(PoolingName(spec.pooling)), spec.l2_normalize ? 1 : 0, spec.mean[0],
       spec.mean[1], spec.mean[2], spec.stddev[0], spec.stddev[1], spec.stddev[2]);
   if (spec.int8_output_scale > 0.0f) {
     absl::StrAppendFormat(&encoder->version_, ";int8=%.9g,%d", spec.int8_output_scale,
@@ -212,23 +260,16 @@ absl::Status OnnxEncoder::ForwardChunk(const std::vector<cv::Mat>& images, size_
         ShapeString(output), cv::typeToString(output.type()), n, n));
   }
   const size_t per_sample = output.total() / static_cast<size_t>(n);
-  const bool pool = spec_.global_average_pool && output.dims == 4;
-  const int channels = pool ? output.size[1] : 0;
-  const size_t spatial = pool ? static_cast<size_t>(output.size[2]) * output.size[3] : 0;
+  const bool map = output.dims == 4 && spec_.pooling != EncoderSpec::Pooling::kFlatten;
   const auto* data = output.ptr<float>();
   for (int i = 0; i < n; ++i) {
     const float* sample = data + static_cast<size_t>(i) * per_sample;
     FeatureVector f;
     f.encoder_id = id_;
     f.encoder_version = version_;
-    if (pool) {
-      f.values.resize(static_cast<size_t>(channels));
-      for (int c = 0; c < channels; ++c) {
-        double sum = 0.0;
-        const float* p = sample + static_cast<size_t>(c) * spatial;
-        for (size_t k = 0; k < spatial; ++k) sum += p[k];
-        f.values[static_cast<size_t>(c)] = static_cast<float>(sum / static_cast<double>(spatial));
-      }
+    if (map) {
+      f.values = PoolFeatureMap(sample, output.size[1], output.size[2], output.size[3],
+                                spec_.pooling == EncoderSpec::Pooling::kPyramid);
     } else {
       f.values.assign(sample, sample + per_sample);
     }

@@ -6,8 +6,10 @@
 // normalised per RGB channel with spec.mean / spec.stddev (ImageNet by
 // default) and laid out as an NCHW float blob in RGB channel order. The
 // feature is the output of spec.output_layer (or the network output), with
-// a 4-D output global-average-pooled or flattened, then optionally
-// L2-normalised.
+// a 4-D output pooled (EncoderSpec::Pooling: a 1x1 + 2x2 + 3x3 pyramid of channel means by
+// default, global means, or flattened), then optionally L2-normalised. With no output layer
+// given, the features come from the last float 4-D map of at least 2x2 (any CNN's last
+// convolutional block).
 //
 // Usage:
 //   EncoderSpec spec;
@@ -47,6 +49,10 @@ namespace concepttree::encoder {
 
 inline constexpr int kOnnxDefaultInputSize = 224;
 
+// Channel means of a C x H x W map (row-major planes): the whole map, then with `pyramid`
+// the 4 cells of a 2x2 grid and the 9 of a 3x3 grid, row by row; each part C values.
+std::vector<float> PoolFeatureMap(const float* map, int channels, int height, int width, bool pyramid);
+
 class OnnxEncoder final : public Encoder {
  public:
   static absl::StatusOr<std::unique_ptr<OnnxEncoder>> Create(const EncoderSpec& spec);
@@ -55,6 +61,11 @@ class OnnxEncoder final : public Encoder {
   const std::string& version() const override { return version_; }
   int dim() const override { return dim_; }
   int input_size() const { return input_size_; }
+  // The layer the features come from (resolved when EncoderSpec::output_layer was empty);
+  // kNetworkOutput for the network output.
+  std::string output_layer() const {
+    return spec_.output_layer.empty() ? std::string(kNetworkOutput) : spec_.output_layer;
+  }
 
   absl::StatusOr<FeatureVector> Encode(const cv::Mat& rgb) const override;
   absl::StatusOr<std::vector<FeatureVector>> EncodeBatch(
@@ -63,6 +74,8 @@ class OnnxEncoder final : public Encoder {
  private:
   OnnxEncoder() = default;
 
+  // The last float 4-D map of at least 2x2 (see EncoderSpec::output_layer), "" if none.
+  std::string LastFeatureMap() const;
   // Runs one forward pass over already validated images; appends results.
   absl::Status ForwardChunk(const std::vector<cv::Mat>& images, size_t begin, size_t end,
                             std::vector<FeatureVector>& out) const;

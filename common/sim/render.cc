@@ -880,7 +880,7 @@ absl::StatusOr<cv::Mat> RenderState(const State& state, const Variation& variati
   const Renderer renderer(model.layout(), model.variation());
   if (skill.empty()) return renderer.Render(model.RestPose(state), 0);
   ASSIGN_OR_RETURN(State after, state.Apply(skill));
-  const int frame = std::clamp(static_cast<int>(std::lround(progress * (kWindowFrames - 1))), 0, kWindowFrames - 1);
+  const int frame = std::clamp(static_cast<int>(std::lround(progress * (kSkillFrames - 1))), 0, kSkillFrames - 1);
   return renderer.Render(model.WindowPose(state, skill, after, frame), static_cast<uint64_t>(frame));
 }
 

@@ -22,7 +22,7 @@ float Smooth(float t) {
 float Lerp(float a, float b, float t) { return a + (b - a) * t; }
 cv::Point2f Lerp(cv::Point2f a, cv::Point2f b, float t) { return a + (b - a) * t; }
 // Progress of frame f through [f0, f1], eased.
-float Phase(int f, float f0, float f1) { return Smooth((static_cast<float>(f) - f0) / std::max(1e-3f, f1 - f0)); }
+float Phase(float f, float f0, float f1) { return Smooth((f - f0) / std::max(1e-3f, f1 - f0)); }
 
 // Unscaled size of each item kind (width, height) in pixels: what the bounds, the
 // occlusion test and the renderer agree on.
@@ -505,12 +505,27 @@ ScenePose SceneModel::RestPose(const State& state) const {
   return p;
 }
 
+float SkillScriptTime(int frame) {
+  // The window (frames 0..49) plays script time 0..16: the arm leaves the observation pose,
+  // approaches, and its fingers close on the handle, knob or object by the last frame. The
+  // rest of the skill (frames 50..99) plays 16..49: the pull, carry or pour and the return.
+  constexpr float kWindowScriptEnd = 16.f;
+  constexpr float kScriptEnd = 49.f;
+  if (frame <= 0) return 0.f;
+  if (frame >= kSkillFrames - 1) return kScriptEnd;
+  if (frame < kWindowFrames) return static_cast<float>(frame) * kWindowScriptEnd / kWindowFrames;
+  return kWindowScriptEnd + static_cast<float>(frame - kWindowFrames) * (kScriptEnd - kWindowScriptEnd) /
+                                static_cast<float>(kSkillFrames - 1 - kWindowFrames);
+}
+
 ScenePose SceneModel::WindowPose(const State& before, std::string_view skill, const State& after, int frame) const {
   const SceneLayout& L = layout_;
   ScenePose p0 = RestPose(before);
   if (frame <= 0) return p0;
   const ScenePose p1 = RestPose(after);
-  const int f = std::min(frame, kWindowFrames - 1);
+  // The choreography below is written on a 0..49 script clock; SkillScriptTime maps the
+  // skill's frame (0..kSkillFrames-1) onto it.
+  const float f = SkillScriptTime(frame);
   auto call = ParseSkill(skill);
   if (!call.ok()) return p0;
   const std::string& verb = call->verb;
@@ -566,7 +581,7 @@ ScenePose SceneModel::WindowPose(const State& before, std::string_view skill, co
     p.microwave.knob_deg = f < 15 ? 0.f : f < 20 ? 120.f * Phase(f, 15, 20) : 120.f * (1.f - Phase(f, 20, 46));
     if (f >= 20 && f < 46) {
       p.microwave.display = MicrowaveDisplay::kHeating;
-      p.microwave.seconds_left = 30.f * static_cast<float>(46 - f) / 26.f;
+      p.microwave.seconds_left = 30.f * (46.f - f) / 26.f;
       p.microwave.lit = true;
     } else if (f >= 46) {
       p.microwave.display = p1.microwave.display;
@@ -601,7 +616,7 @@ ScenePose SceneModel::WindowPose(const State& before, std::string_view skill, co
     track.Add(49, retreat_to(lift1, into ? 0.5f : 0.6f), 40.f, 0.8f);
     if (f >= 16 && f < 35) {
       // Carried: hangs from the fingertips; a straw is turned upright on the way.
-      const cv::Point2f tip = track.At(static_cast<float>(f)).tip;
+      const cv::Point2f tip = track.At(f).tip;
       item->place = Place::kGripper;
       const float t = Phase(f, 16, 34);
       item->scale = Lerp(start.scale, target->scale, t);
@@ -655,7 +670,7 @@ ScenePose SceneModel::WindowPose(const State& before, std::string_view skill, co
     if (f >= 27 && f < 37) tilt = angle;
     if (f >= 37 && f < 41) tilt = angle * (1.f - Phase(f, 37, 41));
     if (f >= 17 && f < 46) {
-      const cv::Point2f tip = track.At(static_cast<float>(f)).tip;
+      const cv::Point2f tip = track.At(f).tip;
       src->place = Place::kGripper;
       src->base = start.base + (tip - g0);
       src->pivot = tip;
@@ -699,7 +714,7 @@ ScenePose SceneModel::WindowPose(const State& before, std::string_view skill, co
     }
     if (f >= 46) *src = *src1;
   }
-  p.arm = PoseFromTip(L, track.At(static_cast<float>(f)));
+  p.arm = PoseFromTip(L, track.At(f));
   return p;
 }
 

@@ -1,7 +1,7 @@
 // Scene geometry: where everything is in the side-camera image for a symbolic state
-// (the decision frame, arm at its observation pose) and for every frame of a skill's
-// 50-frame window (the arm enters, doors swing, objects are carried, vessels tilt and
-// pour, the microwave runs). The renderer draws a ScenePose; the concept rules judge it.
+// (the decision frame, arm at its observation pose) and for every frame of a skill
+// (kSkillFrames = 100 at 10 Hz: the arm enters, doors swing, objects are carried, vessels
+// tilt and pour, the microwave runs). The first 50 frames are the skill's window. The renderer draws a ScenePose; the concept rules judge it.
 //
 //   SceneModel model(TaskId::kHeatBread, variation);
 //   ScenePose rest = model.RestPose(state);                       // decision frame
@@ -143,6 +143,10 @@ float ArmOcclusion(const SceneLayout& layout, const ScenePose& pose, const ItemP
 // Candidate distractor spots on the counter, per split (test spots differ from train).
 std::vector<cv::Point2f> DistractorSpots(TaskId task, Split split);
 
+// Where frame `frame` of a skill falls on the 0..49 script clock the choreography is
+// written on: frames 0..49 (the window) cover 0..16, frames 50..99 cover 16..49.
+float SkillScriptTime(int frame);
+
 class SceneModel {
  public:
   SceneModel(TaskId task, const Variation& variation);
@@ -153,9 +157,10 @@ class SceneModel {
 
   // The decision frame: the arm at its observation pose, nothing moving.
   ScenePose RestPose(const State& state) const;
-  // Frame `frame` (0..49) of the window of `skill`, which takes `before` to `after`.
-  // Frame 0 equals RestPose(before); by the last frames the effects of the skill are in
-  // place and the arm is on its way back.
+  // Frame `frame` (0..kSkillFrames-1) of `skill`, which takes `before` to `after`.
+  // Frame 0 equals RestPose(before). The window (frames 0..49) shows the approach and the
+  // grasp; the effects come after it, and by frame 99 they are in place and the arm is on
+  // its way back.
   ScenePose WindowPose(const State& before, std::string_view skill, const State& after, int frame) const;
 
  private:

@@ -19,11 +19,14 @@
 
 namespace concepttree::sim {
 
-// Camera and window constants (paper App. H): 1280x720 RGB at 10 Hz, the first 50 frames
-// after each skill starts form the skill's window; frame 0 is the decision frame.
+// Camera and window constants (paper App. H, A.4): 1280x720 RGB at 10 Hz, the first 50
+// frames after each skill starts form the skill's window; frame 0 is the decision frame.
+// A simulated skill plays kSkillFrames frames (10 s): the window shows the approach and the
+// grasp, and the skill's visible effect falls after it (docs/SIMULATOR.md, "Skill windows").
 inline constexpr int kFrameWidth = 1280;
 inline constexpr int kFrameHeight = 720;
 inline constexpr int kWindowFrames = 50;
+inline constexpr int kSkillFrames = 100;
 inline constexpr double kFrameRateHz = 10.0;
 // Everything task-relevant is drawn inside the centre square the pipeline keeps.
 inline constexpr int kCropX0 = (kFrameWidth - kFrameHeight) / 2;  // 280

@@ -28,6 +28,8 @@ bool PastWallDeadline(const google::protobuf::Timestamp& ts) {
 }
 
 constexpr uint64_t kIdleKeyBase = 1000000000ull;
+// Frame keys (sensor noise, camera shake) of the frames a skill plays after its window.
+constexpr uint64_t kAfterWindowKeyBase = 2000000000ull;
 
 }  // namespace
 
@@ -192,26 +194,32 @@ SkillOutcome SimCell::Execute(const v1::SkillCommand& cmd, const std::function<s
 
   const auto t0 = Clock::now();
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(period_s));
-  for (int f = 1; f < sim::kWindowFrames; ++f) {
+  // The whole skill plays (kSkillFrames); the first kWindowFrames are its window and go out
+  // tagged with the episode, step and window index, the rest as plain camera frames, so the
+  // recording keeps each skill's window as the paper does (App. A.4).
+  for (int f = 1; f < sim::kSkillFrames; ++f) {
     if (std::string why = SleepUntil(t0 + f * period, stop); !why.empty())
       return Interrupted(v1::COMMAND_STATE_CANCELED, why, before);
     if (PastWallDeadline(cmd.deadline()))
       return Interrupted(v1::COMMAND_STATE_ABORTED,
-                         absl::StrFormat("deadline exceeded at frame %d of %d (the window plays at %.1f fps)", f,
-                                         sim::kWindowFrames, 1.0 / period_s),
+                         absl::StrFormat("deadline exceeded at frame %d of %d (the skill plays at %.1f fps)", f,
+                                         sim::kSkillFrames, 1.0 / period_s),
                          before);
     if (fault && options_.fault.kind == FaultSpec::Kind::kAbortSkill && f == sim::kWindowFrames / 2)
       return Interrupted(v1::COMMAND_STATE_ABORTED,
                          absl::StrCat("fault injection: abort_skill at step ", step, " (frame ", f, " of ",
-                                      sim::kWindowFrames, ")"),
+                                      sim::kSkillFrames, ")"),
                          before);
     {
       std::lock_guard<std::mutex> l(mu_);
       pose_ = model_->WindowPose(before, cmd.skill(), *next, f);
-      EmitLocked(pose_, static_cast<uint64_t>(sim::kWindowFrames) * static_cast<uint64_t>(std::max(step, 0)) + f,
-                 episode_, step, f);
+      const uint64_t s = static_cast<uint64_t>(std::max(step, 0));
+      if (f < sim::kWindowFrames)
+        EmitLocked(pose_, static_cast<uint64_t>(sim::kWindowFrames) * s + f, episode_, step, f);
+      else
+        EmitLocked(pose_, kAfterWindowKeyBase + static_cast<uint64_t>(sim::kSkillFrames) * s + f, "", -1, -1);
     }
-    if (f % 5 == 0 && progress) progress(static_cast<double>(f) / (sim::kWindowFrames - 1));
+    if (f % 5 == 0 && progress) progress(static_cast<double>(f) / (sim::kSkillFrames - 1));
   }
   std::lock_guard<std::mutex> l(mu_);
   state_ = *next;

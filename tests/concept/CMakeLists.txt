@@ -6,3 +6,7 @@ ct_add_test(NAME concept_trainer_test
   SOURCES trainer_test.cc
   LIBS ct_concept
   LABELS concept unit)
+ct_add_test(NAME feature_transform_test
+  SOURCES feature_transform_test.cc
+  LIBS ct_concept
+  LABELS concept unit)

@@ -87,6 +87,7 @@ class OnnxEncoderTest : public ::testing::Test {
     spec.kind = "onnx";
     spec.model_path = *tiny_path_;
     spec.input_size = kSide;
+    spec.output_layer = std::string(kNetworkOutput);
     return spec;
   }
 
@@ -128,6 +129,7 @@ TEST_F(OnnxEncoderTest, FourDimensionalLayerIsPooledOrFlattened) {
 
   EncoderSpec spec = TinySpec();
   spec.output_layer = kConvLayer;
+  spec.pooling = EncoderSpec::Pooling::kGlobal;
   auto gap = CreateOrDie(spec);
   ASSERT_NE(gap, nullptr);
   EXPECT_EQ(gap->dim(), 4);
@@ -135,7 +137,7 @@ TEST_F(OnnxEncoderTest, FourDimensionalLayerIsPooledOrFlattened) {
   ASSERT_TRUE(g.ok()) << g.status();
   for (int o = 0; o < 4; ++o) EXPECT_NEAR(g->values[o], pooled[o], 1e-4);
 
-  spec.global_average_pool = false;
+  spec.pooling = EncoderSpec::Pooling::kFlatten;
   auto flat = CreateOrDie(spec);
   ASSERT_NE(flat, nullptr);
   EXPECT_EQ(flat->dim(), 4 * kSide * kSide);
@@ -145,6 +147,37 @@ TEST_F(OnnxEncoderTest, FourDimensionalLayerIsPooledOrFlattened) {
   double max_err = 0;
   for (size_t k = 0; k < conv.size(); ++k) max_err = std::max(max_err, std::abs(f->values[k] - conv[k]));
   EXPECT_LT(max_err, 1e-4);
+}
+
+TEST_F(OnnxEncoderTest, DefaultIsThePyramidOfTheLastFeatureMap) {
+  const cv::Mat img = Pattern(kSide, 5);
+  std::vector<double> pooled;
+  const std::vector<double> conv = ReferenceConv(img, &pooled);
+  EncoderSpec spec = TinySpec();
+  spec.output_layer.clear();  // the last 4-D map: the conv layer
+  auto enc = CreateOrDie(spec);
+  ASSERT_NE(enc, nullptr);
+  EXPECT_EQ(enc->output_layer(), kConvLayer);
+  ASSERT_EQ(enc->dim(), 14 * 4);
+  EXPECT_THAT(enc->version(), AllOf(HasSubstr("pool=pyramid"), HasSubstr(kConvLayer)));
+  absl::StatusOr<FeatureVector> got = enc->Encode(img);
+  ASSERT_TRUE(got.ok()) << got.status();
+  // Independent pooling of the reference map: whole map, 2x2 cells, 3x3 cells (integer cell
+  // bounds c*S/g), channel means, part after part.
+  std::vector<double> want;
+  for (int g = 1; g <= 3; ++g)
+    for (int gy = 0; gy < g; ++gy)
+      for (int gx = 0; gx < g; ++gx)
+        for (int o = 0; o < 4; ++o) {
+          double sum = 0;
+          int count = 0;
+          for (int y = gy * kSide / g; y < (gy + 1) * kSide / g; ++y)
+            for (int x = gx * kSide / g; x < (gx + 1) * kSide / g; ++x, ++count) sum += conv[(o * kSide + y) * kSide + x];
+          want.push_back(sum / count);
+        }
+  ASSERT_EQ(want.size(), got->values.size());
+  for (size_t k = 0; k < want.size(); ++k) EXPECT_NEAR(got->values[k], want[k], 1e-4) << k;
+  for (int o = 0; o < 4; ++o) EXPECT_NEAR(got->values[o], pooled[o], 1e-4);
 }
 
 TEST_F(OnnxEncoderTest, L2NormalisationKeepsDirection) {
@@ -389,6 +422,7 @@ TEST_F(OnnxEncoderTest, RealMobileNetV2Int8Features) {
   EncoderSpec float_spec = spec;
   float_spec.output_layer = "onnx_node!627_DequantizeLinear";
   float_spec.int8_output_scale = 0.0f;
+  float_spec.pooling = EncoderSpec::Pooling::kGlobal;
   auto float_enc = CreateOrDie(float_spec);
   ASSERT_NE(float_enc, nullptr);
   EXPECT_EQ(float_enc->dim(), 1280);
@@ -434,6 +468,18 @@ TEST_F(OnnxEncoderTest, RealMobileNetV2Int8Features) {
               "cosine %.5f\n", max_diff, testing_scenes::Cosine(f, a));
   EXPECT_LE(max_diff, 1.5 * kMobileNetReshapeScale);
   EXPECT_GT(testing_scenes::Cosine(f, a), 0.999);
+
+  // The default: the last float map (627_DequantizeLinear, 1280x7x7) as a 1+4+9 pyramid,
+  // whose first 1280 values are the global means.
+  EncoderSpec auto_spec;
+  auto_spec.kind = "onnx";
+  auto_spec.model_path = path;
+  auto pyramid = CreateOrDie(auto_spec);
+  ASSERT_NE(pyramid, nullptr);
+  EXPECT_EQ(pyramid->output_layer(), "onnx_node!627_DequantizeLinear");
+  EXPECT_EQ(pyramid->dim(), 14 * 1280);
+  const std::vector<float> p = pyramid->Encode(kitchen).value().values;
+  for (size_t k = 0; k < 1280; ++k) EXPECT_NEAR(p[k], f[k], 1e-5) << k;
 
   absl::StatusOr<std::vector<FeatureVector>> batch = enc->EncodeBatch({kitchen, stripes});
   ASSERT_TRUE(batch.ok()) << batch.status();

@@ -228,7 +228,7 @@ TEST_P(TruthTest, CoffeeHasSubtleCues) {
 
 INSTANTIATE_TEST_SUITE_P(Variations, TruthTest, ::testing::Values(0, 1, 2, 3, 4, 7));
 
-TEST(WindowTest, FrameZeroIsTheDecisionFrameAndLateFramesDrift) {
+TEST(WindowTest, FrameZeroIsTheDecisionFrameAndTheEffectFallsAfterTheWindow) {
   for (const TaskSpec& t : AllTasks()) {
     const SceneModel model(t.task_id, SampleVariation(t.task_id, Split::kTrain, 5));
     const std::vector<State> states = ExpertStates(t);
@@ -240,35 +240,54 @@ TEST(WindowTest, FrameZeroIsTheDecisionFrameAndLateFramesDrift) {
       EXPECT_EQ(f0.arm.wrist, rest.arm.wrist);
       const ConceptTruth before = EvaluateConcepts(model.layout(), rest);
       const ConceptTruth after = EvaluateConcepts(model.layout(), model.RestPose(states[k + 1]));
-      const ConceptTruth last = EvaluateConcepts(model.layout(), model.WindowPose(states[k], skill, states[k + 1], 49));
+      // The window's last frame still shows the state before the skill in every concept the
+      // skill changes (the paper's window avoids "post-action states"); the skill's last
+      // frame shows the change.
+      const ConceptTruth window_end =
+          EvaluateConcepts(model.layout(), model.WindowPose(states[k], skill, states[k + 1], kWindowFrames - 1));
+      const ConceptTruth skill_end =
+          EvaluateConcepts(model.layout(), model.WindowPose(states[k], skill, states[k + 1], kSkillFrames - 1));
+      for (size_t c = 0; c < before.value.size(); ++c) {
+        if (before.value[c] == after.value[c]) continue;
+        EXPECT_EQ(window_end.value[c], before.value[c]) << t.id << " step " << k + 1 << " " << skill << " " << t.concepts[c];
+      }
       if (before.value != after.value) {
-        EXPECT_NE(last.value, before.value) << t.id << " step " << k + 1 << " " << skill;
+        EXPECT_NE(skill_end.value, before.value) << t.id << " step " << k + 1 << " " << skill;
       }
       // The arm enters the view during the window.
-      const ScenePose mid = model.WindowPose(states[k], skill, states[k + 1], 20);
-      EXPECT_LT(ArmFingertip(model.layout(), mid.arm).x, kCropX1) << t.id << " step " << k + 1;
+      const ScenePose late = model.WindowPose(states[k], skill, states[k + 1], 40);
+      EXPECT_LT(ArmFingertip(model.layout(), late.arm).x, kCropX1) << t.id << " step " << k + 1;
     }
   }
 }
 
-TEST(WindowTest, TiltedAndPouringOnlyMidWindow) {
+TEST(WindowTest, ScriptClockCoversTheWholeSkill) {
+  EXPECT_EQ(SkillScriptTime(0), 0.f);
+  EXPECT_LT(SkillScriptTime(kWindowFrames - 1), 16.f);
+  EXPECT_EQ(SkillScriptTime(kWindowFrames), 16.f);
+  EXPECT_EQ(SkillScriptTime(kSkillFrames - 1), 49.f);
+  for (int f = 1; f < kSkillFrames; ++f) EXPECT_GT(SkillScriptTime(f), SkillScriptTime(f - 1)) << f;
+}
+
+TEST(WindowTest, TiltedAndPouringOnlyAfterTheWindow) {
   const TaskSpec& t = GetTask("coffee");
   const SceneModel model(t.task_id, NeutralVariation(t.task_id));
   const std::vector<State> states = ExpertStates(t);
   const int tilted = t.ConceptIndex("gooseneck_kettle_tilted"), pouring = t.ConceptIndex("gooseneck_kettle_pouring_to_funnel");
   for (int k : {1, 7, 8}) {  // the gooseneck pours in steps 2, 8, 9
     int n_tilted = 0, n_pouring = 0;
-    for (int f = 0; f < kWindowFrames; ++f) {
+    for (int f = 0; f < kSkillFrames; ++f) {
       const ConceptTruth tr =
           EvaluateConcepts(model.layout(), model.WindowPose(states[k], t.expert_sequence[k], states[k + 1], f));
       n_tilted += tr.value[tilted];
       n_pouring += tr.value[pouring];
-      if (f < 10 || f > 45) {
+      if (f < kWindowFrames || f > kSkillFrames - 5) {
         EXPECT_EQ(tr.value[tilted], 0) << "step " << k + 1 << " frame " << f;
+        EXPECT_EQ(tr.value[pouring], 0) << "step " << k + 1 << " frame " << f;
       }
     }
-    EXPECT_GT(n_tilted, 5) << "step " << k + 1;
-    EXPECT_GT(n_pouring, 3) << "step " << k + 1;
+    EXPECT_GT(n_tilted, 10) << "step " << k + 1;
+    EXPECT_GT(n_pouring, 6) << "step " << k + 1;
   }
 }
 
@@ -318,7 +337,7 @@ TEST(LayoutTest, TaskObjectsStayInsideTheCentreSquare) {
         const SceneModel model(t.task_id, SampleVariation(t.task_id, split, seed));
         const std::vector<State> states = ExpertStates(t);
         for (int k = 0; k < t.num_steps(); ++k) {
-          for (int f = 0; f < kWindowFrames; f += 3) {
+          for (int f = 0; f < kSkillFrames; f += 3) {
             const ScenePose p = model.WindowPose(states[k], t.expert_sequence[k], states[k + 1], f);
             for (const ItemPose& it : p.items) {
               const cv::Rect2f b = ItemBounds(it);
