@@ -6,7 +6,11 @@
 #   protocol) -> completion-rate table -> report folder (rendered tree, every step's
 #   decision path, one diagnosed-and-intervened wrong decision, audit summary).
 #
-#   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo]
+#   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo] [--encoder-onnx MODEL.onnx]
+#
+# Without --encoder-onnx the embedded classic encoder (no weights) reads the frames; with it,
+# a pretrained ONNX CNN (e.g. ../shared/models/mobilenetv2-12-int8.onnx, or a ResNet-18 from
+# scripts/export_resnet18.py), its last feature map pooled as a 1x1 + 2x2 + 3x3 pyramid.
 #
 # Every process it starts is stopped on exit, Ctrl-C or failure.
 set -euo pipefail
@@ -15,13 +19,17 @@ cd "$(dirname "$0")/.."
 tasks=(heat-bread)
 quick=0
 out=out/demo
+onnx=""
 while [[ $# -gt 0 ]]; do
   case $1 in
     --task) tasks=("$2"); shift 2 ;;
     --all) tasks=(fruits-snacks heat-bread cola coffee); shift ;;
     --quick) quick=1; shift ;;
     --out) out=$2; shift 2 ;;
-    -h|--help) sed -n 2,12p "$0"; exit 0 ;;
+    --encoder-onnx)
+      [[ $# -ge 2 && -f $2 ]] || { echo "demo.sh: --encoder-onnx needs an existing .onnx file, got '${2:-}'" >&2; exit 2; }
+      onnx=$(realpath "$2"); shift 2 ;;
+    -h|--help) sed -n 2,16p "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -86,8 +94,16 @@ for task in "${tasks[@]}"; do
   kill "$sim_pid" 2>/dev/null; wait "$sim_pid" 2>/dev/null || true; sim_pid=""
   echo "   labelled windows: $(grep -c '"event":"window_labeled"' "$data/logs/sim_controller_$rec.log" || true)"
 
-  echo "== $task: training over RPC"
-  $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate | tee "$out/report/$task.training.txt"
+  enc=()
+  if [[ -n $onnx ]]; then
+    enc=(--encoder onnx --onnx-model "$onnx")
+    echo "== $task: training over RPC (encoder: pretrained ONNX $onnx, pyramid-pooled last feature map)"
+  else
+    echo "== $task: training over RPC (encoder: the embedded classic encoder, no pretrained weights;"
+    echo "   for the pretrained path pass --encoder-onnx MODEL.onnx, e.g. a ResNet-18 from scripts/export_resnet18.py)"
+  fi
+  $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate "${enc[@]}" \
+    | tee "$out/report/$task.training.txt"
 
   echo "== $task: $eval_eps evaluation episodes closed-loop through the gateway (test variation)"
   $ctree export "${A[@]}" --task "$task" --format text > "$out/report/$task.tree.txt"

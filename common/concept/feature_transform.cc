@@ -64,7 +64,8 @@ absl::StatusOr<FeatureTransform> FitFeatureTransform(const Eigen::MatrixXd& H, c
     U.col(c) = eig.eigenvectors().col(keep[c]) / std::sqrt(lambda(keep[c]));
     kept_variance += lambda(keep[c]) / static_cast<double>(n);
   }
-  const double scale = std::sqrt(static_cast<double>(k) / kept_variance);
+  // Without standardisation the projection is a pure rotation (the features keep their units).
+  const double scale = o.standardize ? std::sqrt(static_cast<double>(k) / kept_variance) : 1.0;
   t.projection = scale * (U.transpose() * S);
   return t;
 }

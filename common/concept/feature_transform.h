@@ -15,8 +15,9 @@
 // std below 1e-8 · (1 + |mean|) is constant on the training set and gets weight 0.
 // Projection (only when d > max_dim): the top K = min(max_dim, N − 1) eigenvectors of the
 // standardised features' covariance, computed from the N x N Gram matrix (N ≪ d), each
-// component scaled to unit variance on the training set. Components whose variance is
-// below 1e-10 of the largest are dropped.
+// components scaled by one factor to a mean variance of 1 (with standardisation; without it
+// the projection is a pure rotation and the features keep their units). Components whose
+// variance is below 1e-10 of the largest are dropped.
 //
 // Thread-safety: a FeatureTransform is a plain value; its const methods are safe to share.
 #pragma once

@@ -171,6 +171,22 @@ void NormalizeGain(cv::Mat& rgb128) {
   if (std::abs(gain - 1.0) > 1e-3) rgb128.convertTo(rgb128, CV_8UC3, gain);
 }
 
+// Grey-world white balance: scales each channel so that its mean equals the mean over the
+// three channels (gain clamped to [0.5, 2]). A colour-temperature change of the lighting
+// otherwise shifts every hue bin; the scene's average colour is assumed grey.
+void BalanceWhite(cv::Mat& rgb128) {
+  const cv::Scalar m = cv::mean(rgb128);
+  const double grey = (m[0] + m[1] + m[2]) / 3.0;
+  if (grey < 1.0) return;
+  cv::Mat f;
+  rgb128.convertTo(f, CV_32FC3);
+  const cv::Scalar gain(std::clamp(grey / std::max(m[0], 1e-3), 0.5, 2.0),
+                        std::clamp(grey / std::max(m[1], 1e-3), 0.5, 2.0),
+                        std::clamp(grey / std::max(m[2], 1e-3), 0.5, 2.0));
+  cv::multiply(f, gain, f);
+  f.convertTo(rgb128, CV_8UC3);
+}
+
 }  // namespace
 
 ClassicEncoder::ClassicEncoder()
@@ -183,6 +199,7 @@ absl::StatusOr<FeatureVector> ClassicEncoder::Encode(const cv::Mat& rgb) const {
   ASSIGN_OR_RETURN(const cv::Mat frame, image::ResizeSquare(rgb, kClassicInputSide));
   cv::Mat small;
   cv::resize(frame, small, cv::Size(kWorkSide, kWorkSide), 0, 0, cv::INTER_AREA);
+  BalanceWhite(small);
   NormalizeGain(small);
 
   cv::Mat small_float, lab;

@@ -2,7 +2,8 @@
 // default, so the whole stack runs without pretrained weights.
 //
 // The image (any size, CV_8UC3 RGB) is resized to 256x256 and then to a
-// 128x128 working copy, whose global gain is normalised (98th percentile of
+// 128x128 working copy, white-balanced (grey world: each channel's mean scaled
+// to the mean grey, gain in [0.5, 2]) and gain-normalised (98th percentile of
 // max(R,G,B) -> 235, gain in [0.5, 2]) so that a lighting change does not
 // swamp small cues. The feature is the concatenation of four spatially
 // resolved blocks (spatial layout matters: "mango inside the fridge" is a
@@ -41,7 +42,7 @@ namespace concepttree::encoder {
 inline constexpr int kClassicDim = 512;
 inline constexpr int kClassicInputSide = 256;
 inline constexpr std::string_view kClassicEncoderVersion =
-    "1.gain98.hsv4x4x16.lum8x8.grad4x4x8.tex8x8";
+    "2.greyworld.gain98.hsv4x4x16.lum8x8.grad4x4x8.tex8x8";
 
 class ClassicEncoder final : public Encoder {
  public:

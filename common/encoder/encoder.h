@@ -103,6 +103,8 @@ class Encoder {
   virtual const std::string& version() const = 0;
   // Length of every FeatureVector::values this encoder returns.
   virtual int dim() const = 0;
+  // The network layer the features come from (ONNX encoders; empty otherwise).
+  virtual std::string output_layer() const { return ""; }
 
   // InvalidArgument if `rgb` is not a non-empty CV_8UC3 image.
   virtual absl::StatusOr<FeatureVector> Encode(const cv::Mat& rgb) const = 0;

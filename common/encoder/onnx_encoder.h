@@ -63,7 +63,7 @@ class OnnxEncoder final : public Encoder {
   int input_size() const { return input_size_; }
   // The layer the features come from (resolved when EncoderSpec::output_layer was empty);
   // kNetworkOutput for the network output.
-  std::string output_layer() const {
+  std::string output_layer() const override {
     return spec_.output_layer.empty() ? std::string(kNetworkOutput) : spec_.output_layer;
   }
 

@@ -2,7 +2,8 @@
 # the simulated kitchen): data collection with a feature cache, the compared methods,
 # ablations, interpretability statistics, the intervention study, results.json / report.md
 # and OpenCV plots.
-add_library(ct_experiment data.cc methods.cc experiment.cc report.cc plots.cc paper.cc progress.cc)
+add_library(ct_experiment data.cc
+  feature_cache.cc seed_results.cc methods.cc experiment.cc report.cc plots.cc paper.cc progress.cc)
 target_link_libraries(ct_experiment
   PUBLIC ct_sim ct_util ct_encoder ct_concept ct_linear ct_metrics ct_tree ct_pipeline Eigen3::Eigen
          absl::status absl::statusor nlohmann_json::nlohmann_json opencv_core

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "common/experiment/feature_cache.h"
 #include "common/sim/episode.h"
 #include "common/util/status_macros.h"
 
@@ -24,11 +25,14 @@ struct FrameJob {
   sim::ScenePose pose;
   uint64_t key = 0;
   int row = 0;
+  bool augment = false;  // jitter the frame (DataOptions::augment) with augment_seed
+  uint64_t augment_seed = 0;
 };
 
 // Renders and encodes `jobs` of one kitchen into rows of `out`, on `threads` workers.
 absl::Status EncodeJobs(const sim::Kitchen& kitchen, const encoder::Encoder& enc, const std::vector<FrameJob>& jobs,
-                        int threads, Eigen::MatrixXd* out, double* render_s, double* encode_s) {
+                        int threads, const image::AugmentOptions& augment, FeatureCache* cache, Eigen::MatrixXd* out,
+                        double* render_s, double* encode_s) {
   std::atomic<size_t> next{0};
   std::mutex mu;
   absl::Status first_error;
@@ -39,10 +43,22 @@ absl::Status EncodeJobs(const sim::Kitchen& kitchen, const encoder::Encoder& enc
       const auto t0 = Clock::now();
       absl::StatusOr<cv::Mat> img =
           sim::PreprocessSquare(kitchen.renderer().RenderCentreSquare(jobs[i].pose, jobs[i].key));
+      if (img.ok() && jobs[i].augment) img = image::Augment(*img, augment, jobs[i].augment_seed);
       const auto t1 = Clock::now();
       r += Seconds(t0, t1);
-      absl::StatusOr<encoder::FeatureVector> h =
-          img.ok() ? enc.Encode(*img) : absl::StatusOr<encoder::FeatureVector>(img.status());
+      absl::StatusOr<encoder::FeatureVector> h = absl::UnknownError("not encoded");
+      if (!img.ok()) {
+        h = img.status();
+      } else {
+        const uint64_t key = cache != nullptr ? FeatureCache::KeyOf(*img) : 0;
+        encoder::FeatureVector cached;
+        if (cache != nullptr && cache->Lookup(key, &cached.values)) {
+          h = std::move(cached);
+        } else {
+          h = enc.Encode(*img);
+          if (h.ok() && cache != nullptr) cache->Insert(key, h->values);
+        }
+      }
       e += Seconds(t1, Clock::now());
       std::lock_guard<std::mutex> lock(mu);
       if (!h.ok()) {
@@ -96,7 +112,8 @@ std::vector<int> KeptFrames(int length, int stride) {
 
 int FramesToEncode(const sim::TaskSpec& task, const DataOptions& o) {
   const int per_window = static_cast<int>(KeptFrames(o.window_frames, o.frame_stride).size());
-  return o.train_episodes * task.num_steps() * per_window + TestEpisodesFor(task, o) * task.num_steps();
+  return o.train_episodes * task.num_steps() * per_window * (1 + std::max(0, o.augment_copies)) +
+         TestEpisodesFor(task, o) * task.num_steps();
 }
 
 absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encoder::Encoder& enc,
@@ -113,6 +130,10 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
     return absl::InvalidArgumentError(
         absl::StrCat("frame stride must be in [1, ", sim::kWindowFrames, "], got ", o.frame_stride));
   const auto t_start = Clock::now();
+  std::unique_ptr<FeatureCache> cache;
+  if (!o.feature_cache_dir.empty()) {
+    ASSIGN_OR_RETURN(cache, FeatureCache::Open(o.feature_cache_dir, enc.version(), enc.dim()));
+  }
   TaskData d;
   d.task = &task;
   d.feature_dim = enc.dim();
@@ -135,10 +156,15 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
   d.train_labels.setZero(n_train, m);
   d.train_similarity.setZero(n_train, m);
   d.train_class.assign(n_train, 0);
+  if (o.augment_copies < 0 || o.augment_copies > 16)
+    return absl::InvalidArgumentError(absl::StrCat("augment copies must be in [0, 16], got ", o.augment_copies));
+  d.train_aug_features.setZero(static_cast<Eigen::Index>(n_train) * o.augment_copies, enc.dim());
+  int aug_row = 0;
 
   sim::EpisodeOptions no_pixels;
   no_pixels.frames = sim::FrameStorage::kNone;  // we draw only the frames we keep
   int row = 0;
+  int64_t drifted = 0, window_frames = 0, wrong_labels = 0, labels_seen = 0;
   for (int e = 0; e < o.train_episodes; ++e) {
     TrainEpisodeRef ep;
     ep.sim_seed = o.train_seed_base + static_cast<uint64_t>(e);
@@ -151,6 +177,10 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
       if (static_cast<int>(w.labels.size()) != w.length || static_cast<int>(w.similarity.size()) != w.length)
         return absl::InternalError(absl::StrCat(task.id, " episode ", ep.sim_seed, " step ", w.step,
                                                 ": the simulator returned no labels or similarity scores"));
+      for (const sim::ConceptTruth& tr : w.truth) drifted += tr.value != w.truth.front().value;
+      window_frames += static_cast<int64_t>(w.truth.size());
+      for (int k = 0; k < m; ++k) wrong_labels += w.labels.front()[k] != w.truth.front().value[k];
+      labels_seen += m;
       WindowRef ref;
       ref.step = w.step;
       ref.skill = skill;
@@ -172,15 +202,32 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
         d.train_class[row] = ref.skill_class;
         ++row;
       }
-      RETURN_IF_ERROR(
-          EncodeJobs(*kitchen, enc, jobs, o.threads, &d.train_features, &d.render_seconds, &d.encode_seconds));
+      RETURN_IF_ERROR(EncodeJobs(*kitchen, enc, jobs, o.threads, o.augment, cache.get(), &d.train_features, &d.render_seconds,
+                                 &d.encode_seconds));
       frames_done += static_cast<int>(jobs.size());
+      if (o.augment_copies > 0) {
+        std::vector<FrameJob> aug;
+        for (const FrameJob& j : jobs)
+          for (int c = 0; c < o.augment_copies; ++c) {
+            FrameJob a = j;
+            a.augment = true;
+            a.augment_seed = (ep.sim_seed * 1000003ull + static_cast<uint64_t>(j.row)) * 17ull + static_cast<uint64_t>(c);
+            a.row = aug_row++;
+            d.train_aug_source.push_back(j.row);
+            aug.push_back(std::move(a));
+          }
+        RETURN_IF_ERROR(EncodeJobs(*kitchen, enc, aug, o.threads, o.augment, cache.get(), &d.train_aug_features,
+                                   &d.render_seconds, &d.encode_seconds));
+        frames_done += static_cast<int>(aug.size());
+      }
       if (o.on_frames) o.on_frames(frames_done, total_frames);
       ep.windows.push_back(std::move(ref));
     }
     d.train.push_back(std::move(ep));
   }
   if (row != n_train) return absl::InternalError("training frame count mismatch");
+  d.window_drift = window_frames > 0 ? static_cast<double>(drifted) / static_cast<double>(window_frames) : 0.0;
+  d.label_error = labels_seen > 0 ? static_cast<double>(wrong_labels) / static_cast<double>(labels_seen) : 0.0;
 
   const int n_test_eps = TestEpisodesFor(task, o);
   d.test_features.setZero(n_test_eps * task.num_steps(), enc.dim());
@@ -211,11 +258,16 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
       // The paper's protocol: the expert skill runs whatever was predicted.
       RETURN_IF_ERROR(kitchen->Execute(skill).status());
     }
-    RETURN_IF_ERROR(EncodeJobs(*kitchen, enc, jobs, o.threads, &d.test_features, &d.render_seconds,
+    RETURN_IF_ERROR(EncodeJobs(*kitchen, enc, jobs, o.threads, o.augment, cache.get(), &d.test_features, &d.render_seconds,
                                &d.encode_seconds));
     frames_done += static_cast<int>(jobs.size());
     if (o.on_frames) o.on_frames(frames_done, total_frames);
     d.test.push_back(std::move(ep));
+  }
+  if (cache) {
+    RETURN_IF_ERROR(cache->Flush());
+    d.cache_hits = cache->hits();
+    d.cache_misses = cache->misses();
   }
   d.wall_seconds = Seconds(t_start, Clock::now());
   return d;

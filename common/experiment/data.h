@@ -35,6 +35,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/encoder/encoder.h"
+#include "common/image/augment.h"
 #include "common/sim/task.h"
 #include "common/sim/variation.h"
 
@@ -78,12 +79,22 @@ struct TaskData {
   Eigen::MatrixXd train_similarity;  // N x M, simulated CLIP-like similarity scores
   std::vector<int> train_class;      // N, index into classes
   std::vector<TrainEpisodeRef> train;
+  // Augmented copies of training frames (DataOptions::augment_copies), for the concept layer
+  // only: features A x d and the training row each copies (its labels, skill and targets).
+  Eigen::MatrixXd train_aug_features;
+  std::vector<int> train_aug_source;
 
   Eigen::MatrixXd test_features;     // S x d, decision frames
   std::vector<TestEpisode> test;
 
   int frame_stride = 1;
   int frames_per_window = 0;         // kept frames per training window
+  // Over all 50 frames of every training window: the share whose true concept vector
+  // differs from frame 0's (what copying frame 0's label gets wrong), and the share of the
+  // VLM's frame-0 labels (window x concept) that disagree with the truth.
+  double window_drift = 0;
+  double label_error = 0;
+  int64_t cache_hits = 0, cache_misses = 0;  // DataOptions::feature_cache_dir
   double render_seconds = 0;         // summed over workers
   double encode_seconds = 0;
   double wall_seconds = 0;
@@ -110,6 +121,13 @@ struct DataOptions {
   // training episodes do not use, e.g. test_seed_base = 1000).
   sim::Split test_split = sim::Split::kTest;
   int threads = 1;
+  // Photometric + shift augmentation (image/augment.h): this many jittered copies of every
+  // kept training frame are encoded as extra concept-layer training rows (0 = none).
+  int augment_copies = 0;
+  image::AugmentOptions augment;
+  // Encoded features are looked up in and added to this cache directory (feature_cache.h),
+  // keyed by encoder version and frame content; empty = no cache.
+  std::string feature_cache_dir;
   // After every encoded frame batch: (frames encoded so far, frames in total).
   std::function<void(int, int)> on_frames;
 };

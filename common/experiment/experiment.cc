@@ -7,17 +7,26 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <thread>
+#include <atomic>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/encoder/encoder.h"
 #include "common/experiment/progress.h"
+#include "common/experiment/seed_results.h"
 #include "common/sim/task.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::experiment {
 namespace {
+
+using internal::FileSeed;
+using internal::FileSeedAccuracy;
+using internal::FindOrAdd;
+using internal::PathConceptStats;
+using internal::Put;
 
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
@@ -57,11 +66,16 @@ bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.
 // Everything one seed of one task produces, before it is filed into the results.
 class SeedRunner {
  public:
-  SeedRunner(const ExperimentOptions& o, const TaskData& d, uint32_t seed, ProgressBar* bar, std::string label)
-      : o_(o), d_(d), seed_(seed), bar_(bar), label_(std::move(label)) {}
+  SeedRunner(const ExperimentOptions& o, const TaskData& d, const ConditionedInputs* transform,
+             uint32_t seed, ProgressBar* bar, std::string label)
+      : o_(o), d_(d), transform_(transform), seed_(seed), bar_(bar), label_(std::move(label)) {}
 
-  absl::StatusOr<const ConceptOutputs*> Concepts(ConceptTarget target, double lambda) {
-    const auto key = std::make_pair(static_cast<int>(target), lambda);
+  // `alternative`: the other concept-layer recipe of the ablation (kSettingOtherLayer): the
+  // conditioned layer (standardised inputs, weight decay 0.1) when the main one is the
+  // paper's raw layer, and the raw layer (no conditioning, decay, smoothing or augmentation)
+  // when the main one is conditioned.
+  absl::StatusOr<const ConceptOutputs*> Concepts(ConceptTarget target, double lambda, bool alternative = false) {
+    const auto key = std::make_pair(static_cast<int>(target) + (alternative ? 10 : 0), lambda);
     auto it = cache_.find(key);
     if (it != cache_.end()) return &it->second;
     bar_->SetLabel(absl::StrCat(label_, ": concept layer (", ConceptTargetName(target), ", lambda ", lambda, ")"));
@@ -70,6 +84,11 @@ class SeedRunner {
     cfg.lambda = lambda;
     cfg.steps = o_.concept_steps;
     cfg.seed = seed_;
+    const bool conditioned = o_.condition_inputs != alternative;
+    cfg.inputs = conditioned ? transform_ : nullptr;
+    cfg.weight_decay = !alternative ? o_.weight_decay : conditioned ? kAblationWeightDecay : 0.0;
+    cfg.label_smoothing = alternative ? 0.0 : o_.label_smoothing;
+    cfg.use_augmented = !alternative;
     ASSIGN_OR_RETURN(ConceptOutputs c, TrainConceptOutputs(d_, cfg));
     bar_->Advance(ConceptLayerUnits(o_, d_.num_train_frames()), label_);
     return &cache_.emplace(key, std::move(c)).first->second;
@@ -104,25 +123,12 @@ class SeedRunner {
  private:
   const ExperimentOptions& o_;
   const TaskData& d_;
+  const ConditionedInputs* transform_;
   uint32_t seed_;
   ProgressBar* bar_;
   std::string label_;
   std::map<std::pair<int, double>, ConceptOutputs> cache_;
 };
-
-// Finds or appends the entry of `list` matching `match`.
-template <typename T, typename Pred, typename Make>
-T& FindOrAdd(std::vector<T>& list, Pred match, Make make) {
-  for (T& x : list)
-    if (match(x)) return x;
-  list.push_back(make());
-  return list.back();
-}
-
-void Put(PerSeed& v, int seed, double x) {
-  if (static_cast<int>(v.size()) <= seed) v.resize(seed + 1, std::nan(""));
-  v[seed] = x;
-}
 
 }  // namespace
 
@@ -195,6 +201,9 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
     };
     ASSIGN_OR_RETURN(TaskData data, CollectTaskData(*spec, *enc, dopt));
     const auto t_methods = Clock::now();
+    // Fitted for the main layer or for the ablation's conditioned layer.
+    bar.SetLabel(absl::StrCat(task, ": conditioning the concept layer's input"));
+    ASSIGN_OR_RETURN(std::optional<ConditionedInputs> transform, ConditionInputs(data, o.input));
 
     TaskInfo info;
     info.id = task;
@@ -211,6 +220,11 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
     info.data_seconds = data.wall_seconds;
     info.render_seconds = data.render_seconds;
     info.encode_seconds = data.encode_seconds;
+    info.window_drift = data.window_drift;
+    info.feature_cache_hits = data.cache_hits;
+    info.feature_cache_misses = data.cache_misses;
+    info.label_error = data.label_error;
+    info.concept_input_dim = o.condition_inputs ? transform->transform.output_dim() : data.feature_dim;
     info.concepts = spec->concepts;
     info.classes = data.classes;
 
@@ -224,15 +238,25 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
     acc.task = task;
     acc.test_accuracy.assign(m, {});
     acc.train_label_accuracy.assign(m, {});
+    acc.test_brier.assign(m, {});
+    acc.path_uses.assign(m, 0);
+    acc.path_wrong.assign(m, 0);
     acc.test_true_fraction.assign(m, 0.0);
     for (const TestEpisode& ep : data.test)
       for (const TestStep& st : ep.steps)
         for (int k = 0; k < m; ++k) acc.test_true_fraction[k] += st.truth[k];
     for (int k = 0; k < m; ++k) acc.test_true_fraction[k] /= std::max(1, data.num_test_steps());
 
-    for (int s = 0; s < o.seeds; ++s) {
+    // Seeds are independent: they run on o.seed_threads workers, each into its own part of
+    // the results, and the parts are filed in seed order (the same results as one thread).
+    std::vector<ExperimentResults> parts(o.seeds);
+    std::vector<ConceptAccuracyResult> acc_parts(o.seeds, acc);
+    auto run_seed = [&](const int s) -> absl::Status {
+      ExperimentResults& res = parts[s];
+      ConceptAccuracyResult& acc = acc_parts[s];
       const uint32_t seed = static_cast<uint32_t>(s);
-      SeedRunner run(o, data, seed, &bar, absl::StrCat(task, " seed ", s + 1, "/", o.seeds));
+      SeedRunner run(o, data, transform ? &*transform : nullptr, seed, &bar,
+                     absl::StrCat(task, " seed ", s + 1, "/", o.seeds));
       auto method = [&](const std::string& name, bool history) -> MethodResult& {
         return FindOrAdd(
             res.methods,
@@ -271,6 +295,10 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
         for (const TestEpisode& ep : data.test)
           for (const TestStep& st : ep.steps) a += (main_c->test_c(st.row, k) > 0.5) == (st.truth[k] == 1);
         Put(acc.test_accuracy[k], s, a / std::max(1, data.num_test_steps()));
+        double brier = 0;
+        for (const TestEpisode& ep : data.test)
+          for (const TestStep& st : ep.steps) brier += std::pow(main_c->test_c(st.row, k) - st.truth[k], 2);
+        Put(acc.test_brier[k], s, brier / std::max(1, data.num_test_steps()));
         double b = 0;
         for (int i = 0; i < data.num_train_frames(); ++i)
           b += (main_c->train_c(i, k) > 0.5) == (data.train_labels(i, k) > 0.5);
@@ -345,6 +373,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
         if (iv.errors > 0) ivr.fix_rate.push_back(static_cast<double>(iv.fixed) / iv.errors);
         for (auto& c : iv.cases) ivr.cases.emplace_back(s, std::move(c));
 
+        if (history) PathConceptStats(data, t, s, &acc);
         if (s == 0 && history) res.trees[task] = t.model;
       }
 
@@ -415,6 +444,13 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
         put_setting(kSettingNoSkillLoss, t0.at(md));
       }
 
+      // ---- The other concept-layer recipe (conditioned vs the paper's raw layer), with history.
+      {
+        ASSIGN_OR_RETURN(const ConceptOutputs* cr, run.Concepts(ConceptTarget::kVlmLabels, lam, /*alternative=*/true));
+        ASSIGN_OR_RETURN(auto tr, run.Trees(*cr, true, {md}, "other concept layer"));
+        put_setting(o.condition_inputs ? kSettingRawLayer : kSettingConditionedLayer, tr.at(md));
+      }
+
       // ---- Similarity-target ablation (ConceptTree with the concept layer on similarity targets).
       {
         ASSIGN_OR_RETURN(const ConceptOutputs* cs, run.Concepts(ConceptTarget::kSimilarity, lam));
@@ -458,6 +494,25 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
           if (imp.task == task && imp.history == history)
             for (int k = 0; k < m; ++k) Put(imp.linear_weight[k], s, a.concept_weight[k]);
       }
+      return absl::OkStatus();
+    };
+    std::vector<absl::Status> seed_status(o.seeds);
+    {
+      std::atomic<int> next{0};
+      auto worker = [&] {
+        for (int s = next++; s < o.seeds; s = next++) seed_status[s] = run_seed(s);
+      };
+      const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      const int workers = std::clamp(o.seed_threads > 0 ? o.seed_threads : hw, 1, o.seeds);
+      std::vector<std::thread> pool;
+      for (int w = 1; w < workers; ++w) pool.emplace_back(worker);
+      worker();
+      for (auto& t : pool) t.join();
+    }
+    for (int s = 0; s < o.seeds; ++s) {
+      RETURN_IF_ERROR(seed_status[s]);
+      FileSeed(parts[s], s, &res);
+      FileSeedAccuracy(acc_parts[s], s, &acc);
     }
     res.concept_accuracy.push_back(std::move(acc));
     info.method_seconds = Since(t_methods);

@@ -58,6 +58,10 @@ inline constexpr char kSettingFull[] = "full";
 inline constexpr char kSettingNoHistory[] = "w/o history";
 inline constexpr char kSettingNoSkillLoss[] = "w/o skill loss";
 inline constexpr char kSettingSimilarity[] = "w/ similarity target";
+inline constexpr char kSettingRawLayer[] = "paper's raw concept layer";
+inline constexpr char kSettingConditionedLayer[] = "w/ standardised inputs + weight decay";
+// The weight decay of the conditioned layer in that ablation.
+inline constexpr double kAblationWeightDecay = 0.1;
 
 struct ExperimentOptions {
   std::vector<std::string> tasks;  // task ids in the paper's order
@@ -66,6 +70,16 @@ struct ExperimentOptions {
   // The frozen image encoder of every method (default: the embedded classic encoder).
   encoder::EncoderSpec encoder;
   int concept_steps = 1000;
+  // Experiment seeds run in parallel on this many threads (each seed's learners are
+  // single-threaded); 0 = one per core.
+  int seed_threads = 0;
+  // The concept layer's input conditioning (standardisation; PCA for features wider than
+  // input.max_dim), weight decay and label smoothing. The default is the paper's raw layer
+  // (measured better here, docs/RESULTS.md); the ablation runs the other recipe.
+  bool condition_inputs = false;
+  concept_layer::FeatureTransformOptions input;
+  double weight_decay = 0.0;
+  double label_smoothing = 0.0;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
   std::vector<double> lambdas = {0.0, 0.05, 0.1, 0.2, 0.5, 1.0};
@@ -97,6 +111,11 @@ struct TaskInfo {
   int train_episodes = 0, train_frames = 0, frames_per_window = 0;
   int test_episodes = 0, test_steps = 0;
   double data_seconds = 0, render_seconds = 0, encode_seconds = 0, method_seconds = 0;
+  // Training windows: the share of window frames whose true concept vector differs from the
+  // window's frame 0 (over all 50 frames of every window), and of VLM labels that are wrong.
+  double window_drift = 0, label_error = 0;
+  int concept_input_dim = 0;  // the concept layer's input width after conditioning
+  int64_t feature_cache_hits = 0, feature_cache_misses = 0;
   std::vector<std::string> concepts;
   std::vector<std::string> classes;
 };
@@ -150,6 +169,12 @@ struct ConceptAccuracyResult {
   std::vector<PerSeed> test_accuracy;   // [concept][seed]: 1[c > 0.5] == ground truth
   std::vector<double> test_true_fraction;  // [concept]: ground truth positives
   std::vector<PerSeed> train_label_accuracy;  // [concept][seed]: 1[c > 0.5] == VLM label
+  std::vector<PerSeed> test_brier;            // [concept][seed]: mean (c - truth)^2
+  // Concept values on the test decision paths of ConceptTree with history (main depth),
+  // history copies judged against the previous decision frame's truth:
+  PerSeed path_accuracy;  // share on the right side of 0.5
+  PerSeed path_margin;    // mean |c - 0.5|
+  std::vector<int> path_uses, path_wrong;  // [concept], summed over seeds
 };
 
 struct InterventionResult {

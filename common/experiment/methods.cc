@@ -59,20 +59,49 @@ Eigen::MatrixXd SimilarityTargets(const Eigen::MatrixXd& s) {
   return t;
 }
 
+absl::StatusOr<ConditionedInputs> ConditionInputs(const TaskData& data,
+                                                  const concept_layer::FeatureTransformOptions& options) {
+  ConditionedInputs c;
+  ASSIGN_OR_RETURN(c.transform, concept_layer::FitFeatureTransform(data.train_features, options));
+  c.train = c.transform.Apply(data.train_features);
+  if (data.train_aug_features.rows() > 0) c.aug = c.transform.Apply(data.train_aug_features);
+  return c;
+}
+
 absl::StatusOr<ConceptOutputs> TrainConceptOutputs(const TaskData& data, const ConceptLayerConfig& cfg) {
   const auto t0 = Clock::now();
   ConceptOutputs out;
   out.config = cfg;
-  const Eigen::MatrixXd y =
+  Eigen::MatrixXd y =
       cfg.target == ConceptTarget::kVlmLabels ? data.train_labels : SimilarityTargets(data.train_similarity);
+  // Augmented copies train the layer beside the frames they copy (labels, skill, targets).
+  const Eigen::Index n_aug = cfg.use_augmented ? static_cast<Eigen::Index>(data.train_aug_source.size()) : 0;
+  const Eigen::MatrixXd& h_train = cfg.inputs ? cfg.inputs->train : data.train_features;
+  const Eigen::MatrixXd& h_aug = cfg.inputs ? cfg.inputs->aug : data.train_aug_features;
+  Eigen::MatrixXd h_all;
+  std::vector<int> skills = data.train_class;
+  if (n_aug > 0) {
+    h_all.resize(h_train.rows() + n_aug, h_train.cols());
+    h_all << h_train, h_aug;
+    Eigen::MatrixXd y_all(y.rows() + n_aug, y.cols());
+    y_all.topRows(y.rows()) = y;
+    for (Eigen::Index i = 0; i < n_aug; ++i) {
+      y_all.row(y.rows() + i) = y.row(data.train_aug_source[i]);
+      skills.push_back(data.train_class[data.train_aug_source[i]]);
+    }
+    y = std::move(y_all);
+  }
+  const Eigen::MatrixXd& h = n_aug > 0 ? h_all : h_train;
   concept_layer::TrainOptions co;
   co.lambda = cfg.lambda;
   co.steps = cfg.steps;
   co.seed = cfg.seed;
   co.num_skills = static_cast<int>(data.classes.size());
   co.progress_every = std::max(1, cfg.steps);
-  ASSIGN_OR_RETURN(concept_layer::TrainResult r, concept_layer::Train(data.train_features, y, data.train_class, co));
-  out.layer = std::move(r.layer);
+  co.weight_decay = cfg.weight_decay;
+  co.label_smoothing = cfg.label_smoothing;
+  ASSIGN_OR_RETURN(concept_layer::TrainResult r, concept_layer::Train(h, y, skills, co));
+  out.layer = cfg.inputs ? cfg.inputs->transform.FoldIntoLayer(r.layer) : std::move(r.layer);
   out.train_bce = r.final_full.bce;
   out.train_ce = r.final_full.ce;
   ASSIGN_OR_RETURN(out.train_u, out.layer.Logits(data.train_features));

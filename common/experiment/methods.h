@@ -26,6 +26,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/concept/concept_layer.h"
+#include "common/concept/feature_transform.h"
 #include "common/experiment/data.h"
 #include "common/linear/sparse_linear.h"
 #include "common/metrics/episode_metrics.h"
@@ -50,6 +51,12 @@ struct ConceptLayerConfig {
   double lambda = 0.1;  // weight of the skill loss (0: BCE only)
   int steps = 1000;     // Adam steps (lr 1e-3, batch 512 as the paper)
   uint32_t seed = 0;
+  // Input conditioning fitted on the training features (feature_transform.h), folded into
+  // the layer; null = the raw features, as the paper's layer reads them.
+  const struct ConditionedInputs* inputs = nullptr;
+  double weight_decay = 0.0;     // L2 on W (Adam weight_decay)
+  double label_smoothing = 0.0;  // targets y (1 - eps) + eps / 2
+  bool use_augmented = true;     // train on TaskData's augmented copies too (if any)
 };
 
 // A trained concept layer and its outputs on every training frame and test decision frame.
@@ -68,6 +75,15 @@ struct ConceptOutputs {
 // target = sigmoid((s - mean_k) / std_k), standardised per concept over the training
 // frames (a constant concept gives 0.5).
 Eigen::MatrixXd SimilarityTargets(const Eigen::MatrixXd& similarity);
+
+// One task's conditioned concept-layer inputs, computed once for all seeds and settings
+// (fitting and applying the transform is the costly part for wide features).
+struct ConditionedInputs {
+  concept_layer::FeatureTransform transform;
+  Eigen::MatrixXd train, aug;  // transform.Apply(train_features), transform.Apply(train_aug_features)
+};
+absl::StatusOr<ConditionedInputs> ConditionInputs(const TaskData& data,
+                                                  const concept_layer::FeatureTransformOptions& options);
 
 // The concept layer of common/concept (BCE + λ·CE, Adam, the paper's settings), trained on
 // all training frames with the task's sorted skill ids (as pipeline::TrainConceptTree).

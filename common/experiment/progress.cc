@@ -1,3 +1,4 @@
+#include <mutex>
 #include "common/experiment/progress.h"
 
 #include <unistd.h>
@@ -14,7 +15,10 @@ ProgressBar::ProgressBar(int64_t total, bool enabled)
       start_(std::chrono::steady_clock::now()),
       last_draw_(start_ - std::chrono::seconds(1)) {}
 
-void ProgressBar::SetTotal(int64_t total) { total_ = std::max<int64_t>(1, total); }
+void ProgressBar::SetTotal(int64_t total) {
+  std::lock_guard<std::mutex> lock(mu_);
+  total_ = std::max<int64_t>(1, total);
+}
 
 double ProgressBar::elapsed_seconds() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
@@ -31,17 +35,20 @@ std::string ProgressBar::FormatDuration(double s) {
 }
 
 void ProgressBar::Advance(int64_t units, const std::string& label) {
+  std::lock_guard<std::mutex> lock(mu_);
   done_ = std::min(total_, done_ + std::max<int64_t>(0, units));
   label_ = label;
   Draw(false);
 }
 
 void ProgressBar::SetLabel(const std::string& label) {
+  std::lock_guard<std::mutex> lock(mu_);
   label_ = label;
   Draw(false);
 }
 
 void ProgressBar::Finish(const std::string& label) {
+  std::lock_guard<std::mutex> lock(mu_);
   done_ = total_;
   label_ = label;
   Draw(true);

@@ -13,6 +13,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <mutex>
 #include <string>
 
 namespace concepttree::experiment {
@@ -24,14 +25,19 @@ class ProgressBar {
   void Advance(int64_t units, const std::string& label);
   void SetLabel(const std::string& label);  // redraw without progress
   void Finish(const std::string& label);
-  int64_t done() const { return done_; }
+  int64_t done() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return done_;
+  }
   double elapsed_seconds() const;
 
   // "1:05" / "1:02:03".
   static std::string FormatDuration(double seconds);
 
  private:
-  void Draw(bool force);
+  void Draw(bool force);  // with mu_ held
+
+  mutable std::mutex mu_;  // the bar is advanced from the seed workers
 
   int64_t total_;
   int64_t done_ = 0;

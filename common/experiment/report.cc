@@ -130,7 +130,13 @@ std::string ResultsJson(const ExperimentResults& r) {
               {"test_episodes_override", o.data.test_episodes},
               {"frame_stride", o.data.frame_stride},
               {"window_frames", o.data.window_frames},
+              {"augment_copies", o.data.augment_copies},
               {"concept_steps", o.concept_steps},
+              {"concept_layer_inputs",
+               o.condition_inputs ? json{{"standardize", o.input.standardize}, {"max_dim", o.input.max_dim}}
+                                  : json("raw")},
+              {"weight_decay", o.weight_decay},
+              {"label_smoothing", o.label_smoothing},
               {"main_depth", o.main_depth},
               {"depths", o.depths},
               {"lambdas", o.lambdas},
@@ -158,6 +164,10 @@ std::string ResultsJson(const ExperimentResults& r) {
                      {"train_episodes", t.train_episodes},
                      {"train_frames", t.train_frames},
                      {"frames_per_window", t.frames_per_window},
+                     {"window_drift", t.window_drift},
+                     {"vlm_label_error", t.label_error},
+                     {"concept_input_dim", t.concept_input_dim},
+                     {"feature_cache", {{"hits", t.feature_cache_hits}, {"misses", t.feature_cache_misses}}},
                      {"test_episodes", t.test_episodes},
                      {"test_steps", t.test_steps},
                      {"data_seconds", t.data_seconds},
@@ -267,7 +277,10 @@ std::string ResultsJson(const ExperimentResults& r) {
       cs.push_back({{"concept", t ? t->concepts[k] : std::to_string(k)},
                     {"test_accuracy_vs_truth", MSJson(x.test_accuracy[k])},
                     {"test_true_fraction", x.test_true_fraction[k]},
-                    {"train_accuracy_vs_vlm_label", MSJson(x.train_label_accuracy[k])}});
+                    {"train_accuracy_vs_vlm_label", MSJson(x.train_label_accuracy[k])},
+                    {"test_brier", MSJson(x.test_brier[k])},
+                    {"path_uses", x.path_uses[k]},
+                    {"path_wrong", x.path_wrong[k]}});
     cacc.push_back({{"task", x.task}, {"concepts", cs}});
   }
   interp["concept_layer_accuracy"] = cacc;
@@ -369,12 +382,27 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
                      " frames of each 50-frame training window are used** (the paper uses all 50); the test "
                      "decisions are unchanged."));
   add("");
-  add("| Task | concepts | skills | steps | training frames (per window) | test episodes | λ | data s | methods s |");
-  add("|---|---|---|---|---|---|---|---|---|");
+  add(absl::StrCat("Concept layer: ", o.concept_steps, " Adam steps; input ",
+                   o.condition_inputs
+                       ? absl::StrCat("standardised", o.input.max_dim > 0
+                                                          ? absl::StrCat(", projected on at most ", o.input.max_dim,
+                                                                         " principal components when wider")
+                                                          : "")
+                       : "raw features (the paper's layer)",
+                   "; weight decay ", o.weight_decay, "; label smoothing ", o.label_smoothing,
+                   "; augmented copies per training frame ", o.data.augment_copies, "."));
+  add("");
+  add("| Task | concepts | skills | steps | training frames (per window) | window drift % | VLM label errors % | "
+      "concept-layer input | test episodes | λ | data s | methods s |");
+  add("|---|---|---|---|---|---|---|---|---|---|---|---|");
   for (const auto& t : r.tasks)
-    add(absl::StrFormat("| %s | %d | %d | %d | %d (%d) | %d | %g | %.1f | %.1f |", t.name, t.num_concepts,
-                        t.num_skills, t.num_steps, t.train_frames, t.frames_per_window, t.test_episodes, t.lambda,
+    add(absl::StrFormat("| %s | %d | %d | %d | %d (%d) | %.1f | %.1f | %d | %d | %g | %.1f | %.1f |", t.name,
+                        t.num_concepts, t.num_skills, t.num_steps, t.train_frames, t.frames_per_window,
+                        100 * t.window_drift, 100 * t.label_error, t.concept_input_dim, t.test_episodes, t.lambda,
                         t.data_seconds, t.method_seconds));
+  add("");
+  add("Window drift: the share of the training windows' frames (all 50 of each) whose true concept vector differs "
+      "from frame 0's, i.e. where the copied frame-0 label is wrong even if the VLM was right.");
   add("");
 
   // ---- Table 1.
@@ -435,7 +463,8 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   add("| Task | Setting | CR % | UC | leaves | IN | APL |");
   add("|---|---|---|---|---|---|---|");
   for (const auto& t : r.tasks)
-    for (const std::string name : {kSettingFull, kSettingNoHistory, kSettingNoSkillLoss, kSettingSimilarity})
+    for (const std::string name : {kSettingFull, kSettingNoHistory, kSettingNoSkillLoss, kSettingSimilarity, kSettingRawLayer,
+                                   kSettingConditionedLayer})
       for (const auto& s : r.settings)
         if (s.task == t.id && s.setting == name)
           add(absl::StrCat("| ", t.name, " | ", name, " | ", Pct(MS(s.cr)), " | ", Num(MS(s.used_concepts)), " | ",
@@ -559,14 +588,29 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   add("The ConceptTree concept layer (task λ), thresholded at 0.5, against the simulator's ground truth on the test "
       "decision frames, and against the VLM labels on the training frames.");
   add("");
-  add("| Task | concept | test acc. vs truth % | true on test frames % | train acc. vs VLM label % |");
-  add("|---|---|---|---|---|");
+  add("| Task | concept | test acc. vs truth % | Brier | true on test frames % | train acc. vs VLM label % | "
+      "on test paths: uses, wrong side % |");
+  add("|---|---|---|---|---|---|---|");
   for (const auto& x : r.concept_accuracy) {
     const TaskInfo* t = FindTask(r, x.task);
-    for (size_t k = 0; k < x.test_accuracy.size(); ++k)
-      add(absl::StrFormat("| %s | %s | %s | %.0f | %s |", t ? t->name : x.task, t ? t->concepts[k] : "",
-                          Pct(MS(x.test_accuracy[k])), 100 * x.test_true_fraction[k],
-                          Pct(MS(x.train_label_accuracy[k]))));
+    for (size_t k = 0; k < x.test_accuracy.size(); ++k) {
+      add(absl::StrFormat("| %s | %s | %s | %s | %.0f | %s | %d, %s |", t ? t->name : x.task,
+                          t ? t->concepts[k] : "", Pct(MS(x.test_accuracy[k])), Num(MS(x.test_brier[k]), 3),
+                          100 * x.test_true_fraction[k], Pct(MS(x.train_label_accuracy[k])), x.path_uses[k],
+                          x.path_uses[k] ? absl::StrFormat("%.1f", 100.0 * x.path_wrong[k] / x.path_uses[k])
+                                         : std::string("—")));
+    }
+  }
+  add("");
+  add("Concept values on the test decision paths (ConceptTree with history, main depth; a history copy is judged "
+      "against the previous decision frame's truth):");
+  add("");
+  add("| Task | right side of 0.5 % | mean abs(c − 0.5) |");
+  add("|---|---|---|");
+  for (const auto& x : r.concept_accuracy) {
+    const TaskInfo* t = FindTask(r, x.task);
+    add(absl::StrFormat("| %s | %s | %s |", t ? t->name : x.task, Pct(MS(x.path_accuracy)),
+                        Num(MS(x.path_margin), 3)));
   }
   add("");
 

@@ -101,12 +101,21 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   co.seed = options.seed;
   co.num_skills = static_cast<int>(skill_ids.size());
   co.cancel = options.cancel;
+  co.weight_decay = options.weight_decay;
+  co.label_smoothing = options.label_smoothing;
   if (options.on_progress) {
     co.on_progress = [&](const concept_layer::TrainProgress& p) {
       options.on_progress({"concept_layer", p.step, p.total_steps, p.loss});
     };
   }
-  ASSIGN_OR_RETURN(concept_layer::TrainResult trained, concept_layer::Train(h, y, skills, co));
+  std::optional<concept_layer::FeatureTransform> transform;
+  if (options.condition_inputs) {
+    if (options.on_progress) options.on_progress({"concept_layer", 0, options.steps, 0});
+    ASSIGN_OR_RETURN(transform, concept_layer::FitFeatureTransform(h, options.input));
+  }
+  ASSIGN_OR_RETURN(concept_layer::TrainResult trained,
+                   transform ? concept_layer::TrainWithTransform(*transform, h, y, skills, co)
+                             : concept_layer::Train(h, y, skills, co));
   if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
 
   if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
@@ -147,6 +156,7 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   enc->set_model_path(encoder.model_path);
   enc->set_input_size(encoder.input_size);
   enc->set_output_layer(encoder.output_layer);
+  enc->set_pooling(encoder.pooling);
   ConceptLayerToProto(trained.layer, mf.mutable_concept_layer());
   model::TreeToProto(t, mf.mutable_tree());
   mf.set_history(options.history);

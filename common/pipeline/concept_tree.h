@@ -22,6 +22,8 @@
 
 #include "absl/status/statusor.h"
 #include "common/concept/concept_layer.h"
+#include "common/concept/feature_transform.h"
+#include "common/concept/trainer.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/tree_learner.h"
 #include "common/tree/tree_model.h"
@@ -54,6 +56,13 @@ struct TrainOptions {
   int batch_size = 512;
   double learning_rate = 1e-3;
   bool history = true;
+  // The concept layer's input conditioning (feature_transform.h, folded into the saved
+  // layer), weight decay and label smoothing. Default: the paper's raw layer (measured better,
+  // docs/RESULTS.md).
+  bool condition_inputs = false;
+  concept_layer::FeatureTransformOptions input;
+  double weight_decay = 0.0;
+  double label_smoothing = 0.0;
   tree::TreeOptions tree;  // entropy, balanced, depth 7
   uint32_t seed = 0;
   std::function<void(const TrainStage&)> on_progress;
@@ -67,6 +76,7 @@ struct EncoderDescription {
   std::string model_path;
   int input_size = 0;
   std::string output_layer;
+  std::string pooling;
 };
 
 // Trains the concept layer on every frame, computes the learned concepts, builds the tree

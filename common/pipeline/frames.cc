@@ -46,6 +46,9 @@ absl::StatusOr<std::unique_ptr<encoder::Encoder>> EncoderForModel(const v1::Enco
     spec.model_path = info.model_path();
     spec.input_size = info.input_size();
     spec.output_layer = info.output_layer();
+    if (!info.pooling().empty()) {
+      ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(info.pooling()));
+    }
   }
   ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(spec));
   if (!info.version().empty() && enc->version() != info.version())

@@ -84,6 +84,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in) {
     st.has_latest = true;
   }
   if (!options_.persist) return absl::OkStatus();
+  if (f.episode_id().empty() && !options_.persist_untagged) return absl::OkStatus();
   // Back-pressure: wait a little for the writer, then drop the oldest queued frame.
   if (static_cast<int>(queue_.size()) >= options_.queue_depth) {
     space_cv_.wait_for(lock, std::chrono::milliseconds(options_.backpressure_wait_ms),

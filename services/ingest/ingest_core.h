@@ -29,6 +29,10 @@ struct IngestOptions {
   int queue_depth = 64;
   int backpressure_wait_ms = 200;
   bool persist = true;
+  // Also store frames that belong to no episode (the camera between episodes and while a
+  // skill plays past its window). Off: those are kept only as the latest frame, so the
+  // store holds what training uses, each skill's window.
+  bool persist_untagged = false;
 };
 
 class IngestEngine {

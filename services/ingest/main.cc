@@ -12,7 +12,8 @@ ABSL_FLAG(std::string, store, "", "store service address (default 127.0.0.1:5005
 ABSL_FLAG(std::string, config, "", "text-proto concepttree.v1.ServiceConfig file");
 ABSL_FLAG(int, deadline_ms, 0, "deadline of outgoing calls (default 10000)");
 ABSL_FLAG(int, queue_depth, 0, "frames buffered before dropping (default 64)");
-ABSL_FLAG(bool, persist, true, "store every frame (false: keep only the latest)");
+ABSL_FLAG(bool, persist, true, "store the frames of episodes (false: keep only the latest frame)");
+ABSL_FLAG(bool, persist_untagged, false, "also store frames that belong to no episode");
 
 int main(int argc, char** argv) {
   namespace cs = concepttree::services;
@@ -35,6 +36,7 @@ int main(int argc, char** argv) {
   if (absl::GetFlag(FLAGS_queue_depth) > 0) io.queue_depth = absl::GetFlag(FLAGS_queue_depth);
   else if (cfg->ingest_queue_depth() > 0) io.queue_depth = cfg->ingest_queue_depth();
   io.persist = absl::GetFlag(FLAGS_persist);
+  io.persist_untagged = absl::GetFlag(FLAGS_persist_untagged);
   cs::IngestEngine engine(io, [store, dl](const v1::Frame& f) {
     return cs::UnaryCall<v1::Frame>("store.PutFrame", dl,
                                     [&](grpc::ClientContext* c, v1::Frame* out) { return store->PutFrame(c, f, out); });

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include "services/sim_controller/camera_streamer.h"
 
 #include "absl/strings/str_cat.h"
@@ -17,7 +18,10 @@ void CameraStreamer::Push(CameraFrame frame) {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) return;
     if (queue_.size() >= options_.queue_depth) {
-      queue_.pop_front();
+      // Drop the oldest frame that belongs to no episode, so a lagging link loses camera
+      // frames between and after skill windows before it loses a recorded window's frame.
+      auto victim = std::find_if(queue_.begin(), queue_.end(), [](const CameraFrame& q) { return q.episode_id.empty(); });
+      queue_.erase(victim != queue_.end() ? victim : queue_.begin());
       ++dropped_;
     }
     queue_.push_back(std::move(frame));

@@ -1,5 +1,6 @@
 // The simulated camera's link to the ingest service: frames are queued (bounded; the
-// oldest is dropped when the ingest side lags, as a real camera driver drops frames),
+// oldest is dropped when the ingest side lags, as a real camera driver drops frames, and
+// frames of no episode go first),
 // encoded and written to one IngestService.StreamFrames client stream, reopened after a
 // failure.
 //

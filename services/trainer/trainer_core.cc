@@ -235,6 +235,10 @@ absl::Status TrainerEngine::Run(Job* job) {
   encoder::EncoderSpec spec;
   spec.kind = req.encoder();
   spec.model_path = req.onnx_model_path();
+  spec.output_layer = req.onnx_output_layer();
+  if (!req.onnx_pooling().empty()) {
+    ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(req.onnx_pooling()));
+  }
   ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(spec));
   int64_t total_frames = 0;
   for (const auto& le : loaded) total_frames += static_cast<int64_t>(le.frames.size());
@@ -348,6 +352,9 @@ absl::Status TrainerEngine::Run(Job* job) {
   ed.version = enc->version();
   ed.dim = enc->dim();
   ed.model_path = req.onnx_model_path();
+  ed.input_size = spec.input_size;
+  ed.output_layer = enc->output_layer();
+  if (spec.kind == "onnx") ed.pooling = std::string(encoder::PoolingName(spec.pooling));
   ASSIGN_OR_RETURN(v1::ModelFile mf, pipeline::TrainConceptTree(train, names, req.task(), ed, opt));
   mf.mutable_concept_set()->set_version(cs.version());
   RETURN_IF_ERROR(check_cancel());

@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # The README's main command, scripts/demo.sh --quick, end to end on the built binaries:
 # exit 0, the report folder's files with sane contents, and no process left behind.
-# usage: demo_quick_test.sh SOURCE_DIR BINARY_DIR PYTHON
+# usage: demo_quick_test.sh SOURCE_DIR BINARY_DIR PYTHON [ONNX_MODEL MIN_CR]
+#   With ONNX_MODEL: the pretrained-encoder path (--encoder-onnx), and the completion rate must
+#   reach MIN_CR and the concept values on the decision paths must sit near 0 and 1.
 set -euo pipefail
-src="$1"; bin="$2"; python="$3"
+src="$1"; bin="$2"; python="$3"; onnx="${4:-}"; min_cr="${5:-0}"
+extra=()
+[[ -n $onnx ]] && extra=(--encoder-onnx "$onnx")
 tmp="$(mktemp -d /tmp/ct_demo_test_XXXXXX)"
 trap 'rm -rf "$tmp"' EXIT
 # Six consecutive free loopback ports (other tests pick random free ports too).
@@ -24,7 +28,7 @@ PY
 )
 start=$(date +%s)
 if ! CT_DEMO_NO_BUILD=1 CT_DEMO_BUILD_DIR="$bin" CT_DEMO_BASE_PORT="$base" \
-    "$src/scripts/demo.sh" --quick --out "$tmp/demo" > "$tmp/log" 2>&1; then
+    "$src/scripts/demo.sh" --quick "${extra[@]}" --out "$tmp/demo" > "$tmp/log" 2>&1; then
   tail -60 "$tmp/log"
   echo "demo.sh --quick failed"
   exit 1
@@ -36,13 +40,13 @@ for f in completion_rates.txt heat-bread.tree.txt heat-bread-eval-1.txt heat-bre
          audit_summary.txt; do
   [[ -s "$r/$f" ]] || { echo "missing or empty: $f"; ls -la "$r"; exit 1; }
 done
-"$python" - "$r" <<'PY'
-import os, sys
-r = sys.argv[1]
+"$python" - "$r" "$min_cr" <<'PY'
+import os, re, sys
+r, min_cr = sys.argv[1], float(sys.argv[2])
 rows = [l.split() for l in open(os.path.join(r, "completion_rates.txt")).read().splitlines()[1:]]
 assert len(rows) == 1 and rows[0][0] == "heat-bread", rows
 cr = float(rows[0][2])
-assert 0.0 <= cr <= 1.0, cr
+assert min_cr <= cr <= 1.0, f"completion rate {cr} below {min_cr}"
 assert int(rows[0][4]) == 2, rows
 eval1 = open(os.path.join(r, "heat-bread-eval-1.txt")).read()
 assert "SUCCEEDED" in eval1 and "completion rate:" in eval1, eval1
@@ -52,6 +56,16 @@ m = re.search(r"(\d+) command\(s\)", cmds)
 assert m and 1 <= int(m.group(1)) <= 7, cmds
 dec = open(os.path.join(r, "heat-bread-eval-1.decisions.txt")).read()
 assert "<=" in dec or ">" in dec, dec[:500]
+if min_cr > 0:
+    # Every decision path's concept values: "name <= thr (value)" / "name > thr (value)".
+    values = []
+    for e in range(1, 3):
+        text = open(os.path.join(r, f"heat-bread-eval-{e}.decisions.txt")).read()
+        values += [float(v) for v in re.findall(r"(?:<=|>)\s*[0-9.]+\s*\(([0-9.]+)\)", text)]
+    assert values, dec[:500]
+    margin = sum(abs(v - 0.5) for v in values) / len(values)
+    print(f"decision paths: {len(values)} concept values, mean |c - 0.5| = {margin:.3f}")
+    assert margin >= 0.3, f"concept values on the decision paths sit near 0.5 (mean |c - 0.5| = {margin:.3f})"
 train = open(os.path.join(r, "heat-bread.training.txt")).read()
 assert "registered" in train, train[-500:]
 summary = open(os.path.join(r, "audit_summary.txt")).read()

@@ -178,7 +178,7 @@ TEST(ClassicEncoder, FingerprintMatchesVersion) {
   }
   std::printf("fingerprint: %.6f %.6f %.6f %.6f\n", block_sums[0], block_sums[1], block_sums[2],
               block_sums[3]);
-  const double expected[4] = {4.237099, 1.458579, 4.907546, 1.506409};
+  const double expected[4] = {4.585940, 0.816596, 5.096161, 1.416364};
   for (int b = 0; b < 4; ++b) {
     EXPECT_NEAR(block_sums[b], expected[b], 2e-3)
         << "block " << b << " of version " << kClassicEncoderVersion

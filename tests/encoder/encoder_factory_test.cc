@@ -58,11 +58,12 @@ TEST(EncoderFactory, BuildsOnnxEncoders) {
   spec.input_size = 16;
   absl::StatusOr<std::unique_ptr<Encoder>> enc = CreateEncoder(spec);
   ASSERT_TRUE(enc.ok()) << enc.status();
-  EXPECT_EQ((*enc)->dim(), 4);
+  EXPECT_EQ((*enc)->dim(), 14 * 4);  // the conv map's 1x1 + 2x2 + 3x3 pyramid (the default)
   EXPECT_EQ((*enc)->id(), "onnx:tiny_conv");
+  EXPECT_EQ((*enc)->output_layer(), "onnx_node!conv1");
   absl::StatusOr<FeatureVector> f = (*enc)->Encode(cv::Mat(20, 20, CV_8UC3, cv::Scalar(1, 2, 3)));
   ASSERT_TRUE(f.ok()) << f.status();
-  EXPECT_EQ(f->values.size(), 4u);
+  EXPECT_EQ(f->values.size(), 14u * 4u);
 
   spec.model_path = "missing.onnx";
   enc = CreateEncoder(spec);

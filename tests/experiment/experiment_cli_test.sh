@@ -7,7 +7,15 @@ ctree="$1"; python="$2"; shift 2
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 start=$(date +%s)
-"$ctree" experiment --quick --no-progress --out "$out" "$@"
+# Bad --test-seed-base values are one-line errors.
+for bad in -1 abc; do
+  if err=$("$ctree" experiment --quick --no-progress --test-seed-base "$bad" --out "$out/bad" 2>&1); then
+    echo "--test-seed-base $bad was accepted"; exit 1
+  fi
+  [[ $(printf '%s\n' "$err" | wc -l) -eq 1 && $err == *test-seed-base* ]] || { echo "unclear error: $err"; exit 1; }
+done
+"$ctree" experiment --quick --no-progress --test-seed-base 7 --feature-cache "$out/cache" --out "$out" "$@"
+ls "$out"/cache/*.ctfc > /dev/null || { echo "no feature cache file written"; exit 1; }
 echo "ctree experiment --quick $*: $(( $(date +%s) - start )) s"
 "$python" - "$out" <<'PY'
 import json, math, os, sys
@@ -32,7 +40,12 @@ missing = {(m, h) for m in methods for h in (False, True)} - seen
 assert not missing, f"missing rows: {missing}"
 assert j["experiment"]["seeds"] == 2 and j["experiment"]["quick"] is True
 ab = j["ablations"]
-assert {s["setting"] for s in ab["settings"]} == {"full", "w/o history", "w/o skill loss", "w/ similarity target"}
+assert {s["setting"] for s in ab["settings"]} == {"full", "w/o history", "w/o skill loss", "w/ similarity target",
+                                                 "w/ standardised inputs + weight decay"}
+assert j["experiment"]["test_sim_seeds_from"] == 7, j["experiment"]
+t0 = j["tasks"][0]
+assert 0.0 <= t0["window_drift"] <= 0.2 and 0.0 <= t0["vlm_label_error"] <= 0.2, t0
+assert t0["feature_cache"]["misses"] > 0, t0
 assert sorted({d["depth"] for d in ab["depth"]}) == list(range(1, 11))
 assert sorted({l["lambda"] for l in ab["lambda"]}) == [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]
 assert sorted({l["depth"] for l in ab["lambda"]}) == list(range(4, 11))

@@ -354,7 +354,7 @@ TEST(RunExperiment, TinyEndToEnd) {
   }
   for (const auto& m : MethodNames())
     for (bool h : {false, true}) EXPECT_TRUE(seen.count({m, h})) << m << " " << h;
-  EXPECT_EQ(j["ablations"]["settings"].size(), 4u);
+  EXPECT_EQ(j["ablations"]["settings"].size(), 5u);
   EXPECT_EQ(j["ablations"]["lambda_best_depth"].size(), 2u);
   EXPECT_TRUE(j["interventions"]["total"].contains("fix_rate"));
   ASSERT_EQ(j["diagnostics"]["oracle_perception"].size(), 2u);

@@ -1,5 +1,5 @@
 // The simulated Panda cell without any service: skills as scene transitions played over
-// their 50-frame windows, frame tagging, preconditions, faults, cancel and e-stop, and
+// their 100-frame skills with 50-frame windows, frame tagging, preconditions, faults, cancel and e-stop, and
 // pixels identical to sim::Kitchen's decision frames.
 #include "services/sim_controller/sim_cell.h"
 
@@ -77,13 +77,22 @@ TEST(SimCell, ExpertSequenceReachesTheGoalWithTaggedWindows) {
     obs.push_back(o.observation_sequence);
   }
   // Every window k holds frames 0..49 tagged (ep, k); sequences increase by one.
+  // The whole skill plays (sim::kSkillFrames): the frames after each window go out untagged,
+  // as does the observation frame after the goal.
   std::map<int, std::vector<int>> windows;
   int64_t seq = 0;
+  size_t untagged = 0;
   for (const auto& f : cap.frames) {
     EXPECT_EQ(f.sequence, seq + 1);
     seq = f.sequence;
     if (!f.episode_id.empty()) windows[f.step].push_back(f.window_index);
+    if (f.episode_id.empty()) {
+      ++untagged;
+      EXPECT_EQ(f.step, -1);
+      EXPECT_EQ(f.window_index, -1);
+    }
   }
+  EXPECT_EQ(untagged, expert.size() * (sim::kSkillFrames - sim::kWindowFrames) + 1);
   ASSERT_EQ(windows.size(), expert.size());
   for (const auto& [step, idx] : windows) {
     ASSERT_EQ(idx.size(), 50u) << "step " << step;

@@ -26,7 +26,7 @@ v1::Frame CameraFrame(int64_t seq, int w = 1280, int h = 720) {
 
 TEST(IngestEngine, PreprocessesKeepsLatestAndStoresEverythingWhenTheStoreKeepsUp) {
   std::atomic<int> stored{0};
-  IngestEngine engine({.queue_depth = 64, .backpressure_wait_ms = 200, .persist = true}, [&](const v1::Frame& f) {
+  IngestEngine engine({.queue_depth = 64, .backpressure_wait_ms = 200, .persist = true, .persist_untagged = true}, [&](const v1::Frame& f) {
     ++stored;
     v1::Frame out = f;
     out.set_frame_id(1000 + f.sequence());
@@ -50,7 +50,7 @@ TEST(IngestEngine, PreprocessesKeepsLatestAndStoresEverythingWhenTheStoreKeepsUp
 }
 
 TEST(IngestEngine, BackPressureDropsTheOldestWhenTheStoreLags) {
-  IngestEngine engine({.queue_depth = 2, .backpressure_wait_ms = 5, .persist = true}, [&](const v1::Frame& f) {
+  IngestEngine engine({.queue_depth = 2, .backpressure_wait_ms = 5, .persist = true, .persist_untagged = true}, [&](const v1::Frame& f) {
     std::this_thread::sleep_for(std::chrono::milliseconds(60));  // a lagging store
     return absl::StatusOr<v1::Frame>(f);
   });

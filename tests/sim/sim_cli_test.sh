@@ -20,7 +20,7 @@ d = open(sys.argv[1], "rb").read(24)
 assert d[:8] == b"\x89PNG\r\n\x1a\n"
 assert struct.unpack(">II", d[16:24]) == (1280, 720)
 PY
-"$ctree" sim show --task coffee --step 9 --frame 30 --crop --out "$tmp/c9.png" | grep -q "frame 30 of the window of step 9" || fail "show --frame"
+"$ctree" sim show --task coffee --step 9 --frame 30 --crop --out "$tmp/c9.png" | grep -q "frame 30 (in the window) of step 9" || fail "show --frame"
 
 "$ctree" sim record --task heat-bread --episodes 1 --split train --seed 4 --out "$tmp/rec" | grep -q "goal reached" || fail "record"
 ep="$tmp/rec/heat-bread-train-0004"

@@ -1,3 +1,4 @@
+#include <cmath>
 #include "tools/ctree/args.h"
 
 #include <cerrno>
@@ -70,6 +71,18 @@ absl::StatusOr<int> Args::Int(const std::string& name, int fallback) {
   if (it->second.empty() || *end != '\0' || errno == ERANGE || v < INT32_MIN || v > INT32_MAX)
     return absl::InvalidArgumentError(absl::StrCat("flag --", name, ": '", it->second, "' is not an integer"));
   return static_cast<int>(v);
+}
+
+absl::StatusOr<double> Args::Double(const std::string& name, double fallback) {
+  used_.insert(name);
+  auto it = flags_.find(name);
+  if (it == flags_.end()) return fallback;
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || *end != '\0' || errno == ERANGE || !std::isfinite(v))
+    return absl::InvalidArgumentError(absl::StrCat("flag --", name, ": '", it->second, "' is not a number"));
+  return v;
 }
 
 bool Args::Bool(const std::string& name) {

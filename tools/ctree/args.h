@@ -31,6 +31,7 @@ class Args {
   std::string Get(const std::string& name, const std::string& fallback);
   std::vector<std::string> All(const std::string& name);
   absl::StatusOr<int> Int(const std::string& name, int fallback);
+  absl::StatusOr<double> Double(const std::string& name, double fallback);
   bool Bool(const std::string& name);
   // Error naming any flag that no Get/Has/... asked for.
   absl::Status CheckAllUsed() const;

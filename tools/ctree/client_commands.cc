@@ -155,6 +155,8 @@ absl::Status Train(Args& a) {
   req.set_seed(static_cast<uint32_t>(seed));
   req.set_encoder(a.Get("encoder", "classic"));
   req.set_onnx_model_path(a.Get("onnx-model", ""));
+  req.set_onnx_output_layer(a.Get("onnx-output-layer", ""));
+  req.set_onnx_pooling(a.Get("onnx-pooling", ""));
   ASSIGN_OR_RETURN(int steps, a.Int("steps", 1000));
   req.set_steps(steps);
   req.set_annotator(a.Get("annotator", "sim-vlm"));
@@ -168,6 +170,15 @@ absl::Status Train(Args& a) {
                      return stub->StartTraining(c, req, o);
                    }));
   std::fprintf(stderr, "job %s started\n", job.job_id().c_str());
+  FILE* info = no_wait ? stderr : stdout;  // --no-wait prints only the job id on stdout
+  if (req.encoder() == "onnx") {
+    std::fprintf(info, "encoder: pretrained ONNX model %s (%s)\n", req.onnx_model_path().c_str(),
+                req.onnx_output_layer().empty() ? "last 4-D feature map, pyramid-pooled" : req.onnx_output_layer().c_str());
+  } else {
+    std::fprintf(info, "encoder: the embedded classic encoder (no pretrained weights). For the pretrained path pass\n"
+                "  --encoder onnx --onnx-model MODEL.onnx (e.g. a ResNet-18 from scripts/export_resnet18.py)\n");
+  }
+  std::fflush(info);
   if (no_wait) {
     std::printf("%s\n", job.job_id().c_str());
     return absl::OkStatus();
@@ -421,7 +432,7 @@ std::vector<Command> ClientCommands() {
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",
        std::string("usage: ctree train --task T [--lambda L] [--max-depth 7] [--no-history] [--seed 0] [--steps 1000]\n"
-                   "                   [--encoder classic|onnx --onnx-model PATH] [--episode ID ...] [--annotator sim-vlm]\n"
+                   "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]] [--episode ID ...] [--annotator sim-vlm]\n"
                    "                   [--activate] [--no-wait]\n") + kAddr,
        {"no-history", "activate", "no-wait"}, Train},
       {"models", "list", "registered models", std::string("usage: ctree models list [--task T]\n") + kAddr, {}, ModelsList},

@@ -1,10 +1,14 @@
 // ctree experiment: the paper's evaluation protocol on the simulated kitchen (issue 5).
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "common/experiment/experiment.h"
 #include "common/sim/task.h"
 #include "common/sim/variation.h"
@@ -18,7 +22,10 @@ constexpr char kUsage[] =
     "usage: ctree experiment --task TASK|all [--seeds 5] [--quick] --out DIR\n"
     "                        [--threads 1] [--frame-stride 1] [--window-frames 50] [--concept-steps 1000]\n"
     "                        [--train-episodes 5] [--test-episodes N] [--test-split test|train]\n"
-    "                        [--encoder classic|onnx --onnx-model PATH [--onnx-output-layer L]]\n"
+    "                        [--encoder classic|onnx --onnx-model PATH [--onnx-output-layer L]\n"
+    "                         [--onnx-pooling pyramid|global|flatten]] [--test-seed-base N]\n"
+    "                        [--standardize-inputs] [--input-dim 512] [--weight-decay 0] [--label-smoothing 0]\n"
+    "                        [--lambdas 0,0.05,0.1,0.2,0.5,1] [--augment 0] [--feature-cache DIR | --no-feature-cache]\n"
     "                        [--no-progress]\n"
     "\n"
     "Runs the paper's experiments on the simulated kitchen: per task 5 training episodes and the\n"
@@ -38,11 +45,26 @@ constexpr char kUsage[] =
     "                      window, 50 linear path points (about a minute)\n"
     "  --tiny              smaller still, for CI (3 training / 4 test episodes, every 10th frame)\n"
     "  --threads N         threads for rendering and encoding frames\n"
+    "  --seed-threads N    experiment seeds run in parallel on N threads (default: one per core)\n"
     "  --frame-stride K    keep every K-th frame of each 50-frame training window\n"
     "  --window-frames N   train on the first N frames of each window only (diagnostic; paper: 50)\n"
     "  --concept-steps S   Adam steps of every concept layer\n"
     "  --encoder onnx      an ONNX image model instead of the classic encoder:\n"
     "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 224]\n"
+    "                      (default: the last 4-D feature map, pooled as a 1x1 + 2x2 + 3x3 pyramid;\n"
+    "                      --onnx-pooling global for channel means only)\n"
+    "  --test-seed-base N  test episodes from simulator seeds N.. of the test split (default 0)\n"
+    "  --standardize-inputs  the concept layer reads standardised features (wider than --input-dim:\n"
+    "                      projected on the leading principal components, folded into W) instead of\n"
+    "                      the raw features (the paper's layer, the default; the ablation runs the other)\n"
+    "  --input-dim K       at most K principal components for wide features (0: never project)\n"
+    "  --no-standardize    with --standardize-inputs: centre but do not scale (a pure PCA rotation)\n"
+    "  --weight-decay X    L2 penalty on the concept layer's W (Adam weight_decay; default 0)\n"
+    "  --label-smoothing E train on VLM labels y (1 - E) + E / 2, E in [0, 0.5)\n"
+    "  --lambdas L,...     the skill-loss weights of the lambda sweep (default 0,0.05,0.1,0.2,0.5,1)\n"
+    "  --augment K         K colour-jittered, shifted copies of every training frame for the concept layer\n"
+    "  --feature-cache DIR encoded features kept between runs, keyed by encoder version and frame\n"
+    "                      content (default $XDG_CACHE_HOME/concepttree/features or ~/.cache/...)\n"
     "  --test-split train  test on held-out episodes of the training distribution (simulator seeds\n"
     "                      1000..) instead of the test split's unseen variation: a diagnostic\n";
 
@@ -83,6 +105,7 @@ absl::Status Experiment(Args& a) {
   };
   RETURN_IF_ERROR(int_flag("seeds", &o.seeds, 1));
   RETURN_IF_ERROR(int_flag("threads", &o.data.threads, 1));
+  RETURN_IF_ERROR(int_flag("seed-threads", &o.seed_threads, 1));
   RETURN_IF_ERROR(int_flag("frame-stride", &o.data.frame_stride, 1));
   RETURN_IF_ERROR(int_flag("window-frames", &o.data.window_frames, 1));
   RETURN_IF_ERROR(int_flag("concept-steps", &o.concept_steps, 1));
@@ -96,6 +119,10 @@ absl::Status Experiment(Args& a) {
     RETURN_IF_ERROR(int_flag("onnx-input-size", &o.encoder.input_size, 1));
     cmd.push_back("--encoder onnx --onnx-model " + o.encoder.model_path);
     if (!o.encoder.output_layer.empty()) cmd.push_back("--onnx-output-layer " + o.encoder.output_layer);
+    if (a.Has("onnx-pooling")) {
+      ASSIGN_OR_RETURN(o.encoder.pooling, encoder::ParsePooling(a.Get("onnx-pooling", "")));
+      cmd.push_back("--onnx-pooling " + std::string(encoder::PoolingName(o.encoder.pooling)));
+    }
   } else if (enc != "classic") {
     return absl::InvalidArgumentError(absl::StrCat("unknown --encoder '", enc, "' (classic or onnx)"));
   }
@@ -105,6 +132,54 @@ absl::Status Experiment(Args& a) {
     o.data.test_seed_base = 1000;
     cmd.push_back("--test-split train");
   }
+  if (a.Has("test-seed-base")) {
+    if (o.data.test_split == sim::Split::kTrain)
+      return absl::InvalidArgumentError("--test-seed-base applies to the test split; --test-split train uses seeds 1000..");
+    int base = 0;
+    RETURN_IF_ERROR(int_flag("test-seed-base", &base, 0));
+    o.data.test_seed_base = static_cast<uint64_t>(base);
+  }
+  // Encoded features are cached between runs unless told otherwise.
+  if (!a.Bool("no-feature-cache")) {
+    const char* xdg = std::getenv("XDG_CACHE_HOME");
+    const char* home = std::getenv("HOME");
+    o.data.feature_cache_dir = a.Get("feature-cache", xdg && *xdg ? std::string(xdg) + "/concepttree/features"
+                                                    : home && *home ? std::string(home) + "/.cache/concepttree/features"
+                                                                    : "");
+  }
+  if (a.Bool("standardize-inputs")) {
+    o.condition_inputs = true;
+    cmd.push_back("--standardize-inputs");
+  }
+  RETURN_IF_ERROR(int_flag("input-dim", &o.input.max_dim, 0));
+  if (a.Bool("no-standardize")) {
+    o.input.standardize = false;
+    cmd.push_back("--no-standardize");
+  }
+  RETURN_IF_ERROR(int_flag("augment", &o.data.augment_copies, 0));
+  auto double_flag = [&](const char* name, double* field, double lo, double hi) -> absl::Status {
+    if (!a.Has(name)) return absl::OkStatus();
+    ASSIGN_OR_RETURN(double v, a.Double(name, *field));
+    if (!(v >= lo && v < hi))
+      return absl::InvalidArgumentError(absl::StrCat("--", name, " must be in [", lo, ", ", hi, "), got ", v));
+    *field = v;
+    cmd.push_back(absl::StrCat("--", name, " ", v));
+    return absl::OkStatus();
+  };
+  RETURN_IF_ERROR(double_flag("weight-decay", &o.weight_decay, 0.0, 1e6));
+  if (a.Has("lambdas")) {
+    const std::string list = a.Get("lambdas", "");
+    o.lambdas.clear();
+    for (absl::string_view part : absl::StrSplit(list, ',')) {
+      double v = 0;
+      if (!absl::SimpleAtod(part, &v) || !(v >= 0) || !std::isfinite(v))
+        return absl::InvalidArgumentError(
+            absl::StrCat("--lambdas: '", part, "' is not a non-negative number (a comma-separated list, e.g. 0,0.1,1)"));
+      o.lambdas.push_back(v);
+    }
+    cmd.push_back("--lambdas " + list);
+  }
+  RETURN_IF_ERROR(double_flag("label-smoothing", &o.label_smoothing, 0.0, 0.5));
   RETURN_IF_ERROR(a.CheckAllUsed());
   cmd.push_back("--out " + out);
   o.progress = !no_progress;
@@ -124,7 +199,7 @@ absl::Status Experiment(Args& a) {
 
 std::vector<Command> ExperimentCommands() {
   return {{"experiment", "", "run the paper's experiments on the simulated kitchen (results.json, report.md, plots)",
-           kUsage, {"quick", "tiny", "no-progress"}, Experiment}};
+           kUsage, {"quick", "tiny", "no-progress", "standardize-inputs", "no-feature-cache", "no-standardize"}, Experiment}};
 }
 
 }  // namespace

@@ -114,10 +114,11 @@ absl::Status Show(Args& a) {
   if (step < 1 || step > steps + 1)
     return absl::InvalidArgumentError(absl::StrCat("--step must be in 1..", steps + 1, " for task ", task->id, " (", steps,
                                                    " skills; ", steps + 1, " is the scene after the last one)"));
-  if (frame < 0 || frame >= sim::kWindowFrames)
-    return absl::InvalidArgumentError(absl::StrCat("--frame must be in 0..", sim::kWindowFrames - 1));
+  if (frame < 0 || frame >= sim::kSkillFrames)
+    return absl::InvalidArgumentError(absl::StrCat("--frame must be in 0..", sim::kSkillFrames - 1, " (0..",
+                                                   sim::kWindowFrames - 1, " is the skill's window)"));
   if (frame > 0 && step == steps + 1)
-    return absl::InvalidArgumentError("--frame needs a step with a skill; the scene after the last skill has no window");
+    return absl::InvalidArgumentError("--frame needs a step with a skill; the scene after the last skill has none");
 
   sim::Variation variation = sim::SampleVariation(task->task_id, split, seed);
   if (clean) variation.noise_sigma = 0.f;
@@ -134,9 +135,10 @@ absl::Status Show(Args& a) {
     ASSIGN_OR_RETURN(sim::State next, state.Apply(skill));
     pose = model.WindowPose(state, skill, next, frame);
     what = frame == 0 ? absl::StrCat(what, " (expert skill: ", skill, ")")
-                      : absl::StrCat("frame ", frame, " of the window of step ", step, " (", skill, ")");
+                      : absl::StrCat("frame ", frame, frame < sim::kWindowFrames ? " (in the window)" : " (after the window)",
+                                     " of step ", step, " (", skill, ")");
   }
-  const uint64_t key = static_cast<uint64_t>((step - 1) * sim::kWindowFrames + frame);
+  const uint64_t key = static_cast<uint64_t>((step - 1) * sim::kSkillFrames + frame);
   cv::Mat img = renderer.Render(pose, key);
   if (crop) {
     ASSIGN_OR_RETURN(image::PreprocessedFrame p, image::Preprocess(img));
@@ -172,7 +174,7 @@ std::vector<Command> SimCommands() {
        "                        [--full-frames] [--format png|jpeg]\n"
        "  Runs the task's expert sequence N times (seeds S, S+1, ...) and writes one directory per episode,\n"
        "  DIR/<task>-<split>-<seed>/ with episode.json and frames/NNNNNN.png (docs/EPISODE_FORMAT.md).\n"
-       "  Each skill has a 50-frame window at 10 Hz; frames are the 256x256 centre-crop-resized images the\n"
+       "  Each skill plays 100 frames at 10 Hz and its first 50 are its window; frames are the 256x256 centre-crop-resized images the\n"
        "  pipeline sees, or the raw 1280x720 side-camera frames with --full-frames. Labels come from the\n"
        "  simulated VLM annotator (frame 0 of each window, copied), similarity scores from the simulated\n"
        "  CLIP stand-in; both are marked \"simulated\" in episode.json, with their error rates.\n"
@@ -183,7 +185,7 @@ std::vector<Command> SimCommands() {
        "                      [--frame F] [--crop] [--clean]\n"
        "  The decision frame before step K (1-based; K = steps+1 shows the scene after the last skill) of\n"
        "  an expert episode with seed S (default 0), as the side camera sees it (1280x720; --crop: the\n"
-       "  256x256 model input). --frame F (0..49) shows frame F of step K's skill window instead. Prints\n"
+       "  256x256 model input). --frame F (0..99) shows frame F of step K's skill instead (0..49: its window). Prints\n"
        "  the symbolic state and each concept's ground truth. --clean leaves out the sensor noise (much\n"
        "  smaller PNGs, for documentation); everything else is the episode's variation.\n",
        {"crop", "clean"}, Show},

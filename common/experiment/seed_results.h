@@ -1,0 +1,32 @@
+// Internal to the experiment runner: filing per-seed values into ExperimentResults (each
+// experiment seed runs into its own part, the parts are filed in seed order), and the
+// statistics of the concept values on the test decision paths.
+#pragma once
+
+#include <vector>
+
+#include "common/experiment/experiment.h"
+
+namespace concepttree::experiment::internal {
+
+// Finds or appends the entry of `list` matching `match`.
+template <typename T, typename Pred, typename Make>
+T& FindOrAdd(std::vector<T>& list, Pred match, Make make) {
+  for (T& x : list)
+    if (match(x)) return x;
+  list.push_back(make());
+  return list.back();
+}
+
+// v[seed] = x, growing v with NaN.
+void Put(PerSeed& v, int seed, double x);
+
+// Files one seed's part of the results into `res`, in the order the part created its entries.
+void FileSeed(const ExperimentResults& part, int s, ExperimentResults* res);
+void FileSeedAccuracy(const ConceptAccuracyResult& part, int s, ConceptAccuracyResult* acc);
+
+// How true the concept values on the test decision paths of `t` are (path_accuracy,
+// path_margin, path_uses / path_wrong of `acc`).
+void PathConceptStats(const TaskData& d, const TreeRun& t, int seed, ConceptAccuracyResult* acc);
+
+}  // namespace concepttree::experiment::internal
