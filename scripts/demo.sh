@@ -6,7 +6,8 @@
 #   protocol) -> completion-rate table -> report folder (rendered tree, every step's
 #   decision path, one diagnosed-and-intervened wrong decision, audit summary).
 #
-#   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo] [--encoder-onnx MODEL.onnx]
+#   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo]
+#                   [--encoder-onnx MODEL.onnx [--onnx-pooling pyramid|global|flatten]]
 #
 # Without --encoder-onnx the embedded classic encoder (no weights) reads the frames; with it,
 # a pretrained ONNX CNN (e.g. ../shared/models/mobilenetv2-12-int8.onnx, or a ResNet-18 from
@@ -20,6 +21,8 @@ tasks=(heat-bread)
 quick=0
 out=out/demo
 onnx=""
+pooling=""
+train_flags=()
 while [[ $# -gt 0 ]]; do
   case $1 in
     --task) tasks=("$2"); shift 2 ;;
@@ -29,6 +32,8 @@ while [[ $# -gt 0 ]]; do
     --encoder-onnx)
       [[ $# -ge 2 && -f $2 ]] || { echo "demo.sh: --encoder-onnx needs an existing .onnx file, got '${2:-}'" >&2; exit 2; }
       onnx=$(realpath "$2"); shift 2 ;;
+    --onnx-pooling) pooling=$2; shift 2 ;;
+    --train-flags) train_flags=($2); shift 2 ;;  # extra ctree train flags (diagnostics), e.g. "--weight-decay 0.1"
     -h|--help) sed -n 2,16p "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -97,12 +102,13 @@ for task in "${tasks[@]}"; do
   enc=()
   if [[ -n $onnx ]]; then
     enc=(--encoder onnx --onnx-model "$onnx")
+    [[ -n $pooling ]] && enc+=(--onnx-pooling "$pooling")
     echo "== $task: training over RPC (encoder: pretrained ONNX $onnx, pyramid-pooled last feature map)"
   else
     echo "== $task: training over RPC (encoder: the embedded classic encoder, no pretrained weights;"
     echo "   for the pretrained path pass --encoder-onnx MODEL.onnx, e.g. a ResNet-18 from scripts/export_resnet18.py)"
   fi
-  $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate "${enc[@]}" \
+  $ctree train "${A[@]}" --task "$task" --steps "$steps" --seed 0 --activate "${enc[@]}" "${train_flags[@]}" \
     | tee "$out/report/$task.training.txt"
 
   echo "== $task: $eval_eps evaluation episodes closed-loop through the gateway (test variation)"

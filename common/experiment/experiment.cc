@@ -16,6 +16,7 @@
 #include "common/encoder/encoder.h"
 #include "common/experiment/progress.h"
 #include "common/experiment/seed_results.h"
+#include "common/pipeline/concept_tree.h"
 #include "common/sim/task.h"
 #include "common/util/status_macros.h"
 
@@ -166,7 +167,9 @@ ExperimentOptions ExperimentOptions::Tiny(const std::string& task) {
   return o;
 }
 
-absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& o) {
+absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options) {
+  ExperimentOptions o = options;
+  if (o.weight_decay < 0) o.weight_decay = pipeline::DefaultWeightDecay(o.encoder.kind);
   const auto t_start = Clock::now();
   if (o.tasks.empty()) return absl::InvalidArgumentError("no tasks");
   if (o.seeds <= 0) return absl::InvalidArgumentError(absl::StrCat("--seeds must be positive, got ", o.seeds));

@@ -78,7 +78,8 @@ struct ExperimentOptions {
   // (measured better here, docs/RESULTS.md); the ablation runs the other recipe.
   bool condition_inputs = false;
   concept_layer::FeatureTransformOptions input;
-  double weight_decay = 0.0;
+  // < 0: pipeline::DefaultWeightDecay of the encoder kind (0.1 onnx, 0 classic).
+  double weight_decay = -1.0;
   double label_smoothing = 0.0;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};

@@ -11,6 +11,8 @@
 
 namespace concepttree::pipeline {
 
+double DefaultWeightDecay(std::string_view encoder_kind) { return encoder_kind == "onnx" ? 0.1 : 0.0; }
+
 void ConceptLayerToProto(const concept_layer::ConceptLayer& layer, v1::ConceptLayerParams* out) {
   out->Clear();
   out->set_num_concepts(layer.num_concepts());

@@ -91,6 +91,11 @@ absl::StatusOr<tree::TreeModel> FitTreeOnConcepts(const std::vector<std::vector<
                                                   const std::vector<std::string>& concept_names, bool history,
                                                   const tree::TreeOptions& options);
 
+// The concept layer's weight decay measured best per encoder kind (docs/RESULTS.md): 0.1 for
+// ONNX CNN features (their 10^4-d pyramid otherwise memorises the VLM's label noise), 0 for
+// the classic encoder (its small-scale features would be squashed towards 0.5).
+double DefaultWeightDecay(std::string_view encoder_kind);
+
 void ConceptLayerToProto(const concept_layer::ConceptLayer& layer, v1::ConceptLayerParams* out);
 absl::StatusOr<concept_layer::ConceptLayer> ConceptLayerFromProto(const v1::ConceptLayerParams& p);
 

@@ -1,3 +1,4 @@
+#include <cmath>
 #include "services/trainer/trainer_core.h"
 
 #include <algorithm>
@@ -62,6 +63,10 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   if (req.encoder() == "onnx" && req.onnx_model_path().empty())
     return absl::InvalidArgumentError("encoder onnx needs onnx_model_path");
   if (req.steps() < 0) return absl::InvalidArgumentError("steps must be >= 0");
+  if (!(req.weight_decay() >= 0) || !std::isfinite(req.weight_decay()))
+    return absl::InvalidArgumentError(absl::StrCat("weight_decay must be a finite number >= 0, got ", req.weight_decay()));
+  if (!(req.label_smoothing() >= 0 && req.label_smoothing() < 0.5))
+    return absl::InvalidArgumentError(absl::StrCat("label_smoothing must be in [0, 0.5), got ", req.label_smoothing()));
   if (req.steps() == 0) req.set_steps(1000);
   if (req.annotator().empty()) req.set_annotator("sim-vlm");
   if (req.validation_fraction() < 0 || req.validation_fraction() >= 1)
@@ -331,6 +336,8 @@ absl::Status TrainerEngine::Run(Job* job) {
   pipeline::TrainOptions opt;
   opt.lambda = req.skill_loss_weight();
   opt.steps = req.steps();
+  opt.weight_decay = req.has_weight_decay() ? req.weight_decay() : pipeline::DefaultWeightDecay(req.encoder());
+  opt.label_smoothing = req.label_smoothing();
   opt.history = req.history();
   opt.tree.max_depth = req.max_depth();
   opt.seed = req.seed();

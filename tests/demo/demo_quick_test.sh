@@ -2,8 +2,9 @@
 # The README's main command, scripts/demo.sh --quick, end to end on the built binaries:
 # exit 0, the report folder's files with sane contents, and no process left behind.
 # usage: demo_quick_test.sh SOURCE_DIR BINARY_DIR PYTHON [ONNX_MODEL MIN_CR]
-#   With ONNX_MODEL: the pretrained-encoder path (--encoder-onnx), and the completion rate must
-#   reach MIN_CR and the concept values on the decision paths must sit near 0 and 1.
+#   With ONNX_MODEL: the pretrained-encoder path (--encoder-onnx). MIN_CR > 0: the completion
+#   rate must reach it and the concept values on the decision paths must sit near 0 and 1
+#   (mean |c - 0.5| >= 0.3); both are printed in any case.
 set -euo pipefail
 src="$1"; bin="$2"; python="$3"; onnx="${4:-}"; min_cr="${5:-0}"
 extra=()
@@ -56,16 +57,17 @@ m = re.search(r"(\d+) command\(s\)", cmds)
 assert m and 1 <= int(m.group(1)) <= 7, cmds
 dec = open(os.path.join(r, "heat-bread-eval-1.decisions.txt")).read()
 assert "<=" in dec or ">" in dec, dec[:500]
-if min_cr > 0:
-    # Every decision path's concept values: "name <= thr (value)" / "name > thr (value)".
+if True:
+    # Every decision path's concept values: "node N  name = value <= thr -> branch".
     values = []
     for e in range(1, 3):
         text = open(os.path.join(r, f"heat-bread-eval-{e}.decisions.txt")).read()
-        values += [float(v) for v in re.findall(r"(?:<=|>)\s*[0-9.]+\s*\(([0-9.]+)\)", text)]
+        values += [float(v) for v in re.findall(r"=\s*([0-9.]+)\s*(?:<=|>)", text)]
     assert values, dec[:500]
     margin = sum(abs(v - 0.5) for v in values) / len(values)
     print(f"decision paths: {len(values)} concept values, mean |c - 0.5| = {margin:.3f}")
-    assert margin >= 0.3, f"concept values on the decision paths sit near 0.5 (mean |c - 0.5| = {margin:.3f})"
+    if min_cr > 0:
+        assert margin >= 0.3, f"concept values on the decision paths sit near 0.5 (mean |c - 0.5| = {margin:.3f})"
 train = open(os.path.join(r, "heat-bread.training.txt")).read()
 assert "registered" in train, train[-500:]
 summary = open(os.path.join(r, "audit_summary.txt")).read()

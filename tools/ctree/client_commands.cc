@@ -157,6 +157,12 @@ absl::Status Train(Args& a) {
   req.set_onnx_model_path(a.Get("onnx-model", ""));
   req.set_onnx_output_layer(a.Get("onnx-output-layer", ""));
   req.set_onnx_pooling(a.Get("onnx-pooling", ""));
+  for (const char* name : {"weight-decay", "label-smoothing"}) {
+    if (!a.Has(name)) continue;
+    ASSIGN_OR_RETURN(double v, a.Double(name, 0.0));
+    if (std::string(name) == "weight-decay") req.set_weight_decay(v);
+    else req.set_label_smoothing(v);
+  }
   ASSIGN_OR_RETURN(int steps, a.Int("steps", 1000));
   req.set_steps(steps);
   req.set_annotator(a.Get("annotator", "sim-vlm"));
@@ -432,7 +438,8 @@ std::vector<Command> ClientCommands() {
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",
        std::string("usage: ctree train --task T [--lambda L] [--max-depth 7] [--no-history] [--seed 0] [--steps 1000]\n"
-                   "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]] [--episode ID ...] [--annotator sim-vlm]\n"
+                   "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]]\n"
+                   "                   [--weight-decay 0] [--label-smoothing 0] [--episode ID ...] [--annotator sim-vlm]\n"
                    "                   [--activate] [--no-wait]\n") + kAddr,
        {"no-history", "activate", "no-wait"}, Train},
       {"models", "list", "registered models", std::string("usage: ctree models list [--task T]\n") + kAddr, {}, ModelsList},
