@@ -138,7 +138,11 @@ absl::Status Show(Args& a) {
                       : absl::StrCat("frame ", frame, frame < sim::kWindowFrames ? " (in the window)" : " (after the window)",
                                      " of step ", step, " (", skill, ")");
   }
-  const uint64_t key = static_cast<uint64_t>((step - 1) * sim::kSkillFrames + frame);
+  // Frame keys as the episode generator and the live cell use them: window frames 50k + f,
+  // frames after the window from a separate range.
+  const uint64_t key = frame < sim::kWindowFrames
+                           ? static_cast<uint64_t>((step - 1) * sim::kWindowFrames + frame)
+                           : 2000000000ull + static_cast<uint64_t>((step - 1) * sim::kSkillFrames + frame);
   cv::Mat img = renderer.Render(pose, key);
   if (crop) {
     ASSIGN_OR_RETURN(image::PreprocessedFrame p, image::Preprocess(img));
