@@ -67,9 +67,9 @@ bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.
 // Everything one seed of one task produces, before it is filed into the results.
 class SeedRunner {
  public:
-  SeedRunner(const ExperimentOptions& o, const TaskData& d, const ConditionedInputs* transform,
+  SeedRunner(const ExperimentOptions& o, const TaskData& d, const ConditionedInputs* inputs,
              uint32_t seed, ProgressBar* bar, std::string label)
-      : o_(o), d_(d), transform_(transform), seed_(seed), bar_(bar), label_(std::move(label)) {}
+      : o_(o), d_(d), inputs_(inputs), seed_(seed), bar_(bar), label_(std::move(label)) {}
 
   // `alternative`: the other concept-layer recipe of the ablation (kSettingOtherLayer): the
   // conditioned layer (standardised inputs, weight decay 0.1) when the main one is the
@@ -86,7 +86,7 @@ class SeedRunner {
     cfg.steps = o_.concept_steps;
     cfg.seed = seed_;
     const bool conditioned = o_.condition_inputs != alternative;
-    cfg.inputs = conditioned ? transform_ : nullptr;
+    cfg.inputs = conditioned ? inputs_ : nullptr;
     cfg.weight_decay = !alternative ? o_.weight_decay : conditioned ? kAblationWeightDecay : 0.0;
     cfg.label_smoothing = alternative ? 0.0 : o_.label_smoothing;
     cfg.use_augmented = !alternative;
@@ -124,7 +124,7 @@ class SeedRunner {
  private:
   const ExperimentOptions& o_;
   const TaskData& d_;
-  const ConditionedInputs* transform_;
+  const ConditionedInputs* inputs_;
   uint32_t seed_;
   ProgressBar* bar_;
   std::string label_;
@@ -206,7 +206,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
     const auto t_methods = Clock::now();
     // Fitted for the main layer or for the ablation's conditioned layer.
     bar.SetLabel(absl::StrCat(task, ": conditioning the concept layer's input"));
-    ASSIGN_OR_RETURN(std::optional<ConditionedInputs> transform, ConditionInputs(data, o.input));
+    ASSIGN_OR_RETURN(const ConditionedInputs inputs, ConditionInputs(data, o.input));
 
     TaskInfo info;
     info.id = task;
@@ -227,7 +227,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
     info.feature_cache_hits = data.cache_hits;
     info.feature_cache_misses = data.cache_misses;
     info.label_error = data.label_error;
-    info.concept_input_dim = o.condition_inputs ? transform->transform.output_dim() : data.feature_dim;
+    info.concept_input_dim = o.condition_inputs ? inputs.transform.output_dim() : data.feature_dim;
     info.concepts = spec->concepts;
     info.classes = data.classes;
 
@@ -258,7 +258,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
       ExperimentResults& res = parts[s];
       ConceptAccuracyResult& acc = acc_parts[s];
       const uint32_t seed = static_cast<uint32_t>(s);
-      SeedRunner run(o, data, transform ? &*transform : nullptr, seed, &bar,
+      SeedRunner run(o, data, &inputs, seed, &bar,
                      absl::StrCat(task, " seed ", s + 1, "/", o.seeds));
       auto method = [&](const std::string& name, bool history) -> MethodResult& {
         return FindOrAdd(
