@@ -166,18 +166,15 @@ absl::Status ValidateTrainingInputs(const ConceptLayer& layer, const SkillHead* 
 
 namespace internal {
 
-LossParts LossAndGradientsUnchecked(const ConceptLayer& layer, const SkillHead& head,
-                                    const Eigen::MatrixXd& H, const Eigen::MatrixXd& Y,
-                                    const std::vector<int>& skills, const LossConfig& config,
-                                    Gradients* grads) {
-  const Eigen::Index n = H.rows();
+LossParts LossFromLogits(const ConceptLayer& layer, const SkillHead& head, const Eigen::MatrixXd& Z,
+                         const Eigen::MatrixXd& Y, const std::vector<int>& skills, const LossConfig& config,
+                         Gradients* grads, Eigen::MatrixXd* dZ) {
+  const Eigen::Index n = Z.rows();
   const Eigen::Index m = layer.W.rows();
   const double bce_denom =
       static_cast<double>(n) *
       (config.bce_reduction == BceReduction::kMeanOverConcepts ? static_cast<double>(m) : 1.0);
 
-  Eigen::MatrixXd Z(n, m);
-  Z.noalias() = H * layer.W.transpose();
   Eigen::ArrayXXd U = Z.array();
   U.rowwise() *= layer.p.transpose().array();
   U.rowwise() += layer.q.transpose().array();
@@ -229,9 +226,21 @@ LossParts LossAndGradientsUnchecked(const ConceptLayer& layer, const SkillHead& 
   if (grads != nullptr) {
     grads->p = (dU * Z.array()).colwise().sum().transpose().matrix();
     grads->q = dU.colwise().sum().transpose().matrix();
-    dU.rowwise() *= layer.p.transpose().array();  // dZ
-    grads->W.noalias() = dU.matrix().transpose() * H;
+    dU.rowwise() *= layer.p.transpose().array();
+    *dZ = dU.matrix();
   }
+  return parts;
+}
+
+LossParts LossAndGradientsUnchecked(const ConceptLayer& layer, const SkillHead& head,
+                                    const Eigen::MatrixXd& H, const Eigen::MatrixXd& Y,
+                                    const std::vector<int>& skills, const LossConfig& config,
+                                    Gradients* grads) {
+  Eigen::MatrixXd Z(H.rows(), layer.W.rows());
+  Z.noalias() = H * layer.W.transpose();
+  Eigen::MatrixXd dZ;
+  const LossParts parts = LossFromLogits(layer, head, Z, Y, skills, config, grads, &dZ);
+  if (grads != nullptr) grads->W.noalias() = dZ.transpose() * H;
   return parts;
 }
 

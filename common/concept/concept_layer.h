@@ -130,6 +130,12 @@ LossParts LossAndGradientsUnchecked(const ConceptLayer& layer, const SkillHead& 
                                     const Eigen::MatrixXd& H, const Eigen::MatrixXd& Y,
                                     const std::vector<int>& skills, const LossConfig& config,
                                     Gradients* grads);
+// The same from the products Z = H Wᵀ (N x M) instead of H: grads->W is left alone and
+// *dZ receives dL/dZ, so the caller forms grads->W = dZᵀ H (the trainer does it in float32).
+// grads == nullptr computes the loss only (dZ is then not touched).
+LossParts LossFromLogits(const ConceptLayer& layer, const SkillHead& head, const Eigen::MatrixXd& Z,
+                         const Eigen::MatrixXd& Y, const std::vector<int>& skills, const LossConfig& config,
+                         Gradients* grads, Eigen::MatrixXd* dZ);
 }  // namespace internal
 
 }  // namespace concepttree::concept_layer

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "absl/strings/str_cat.h"
+#include "common/concept/dense_kernels.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::concept_layer {
@@ -178,7 +179,12 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
   aA.Init(result.head.A);
   ab.Init(result.head.b);
 
-  Eigen::MatrixXd Hb, Yb;
+  // The two products with H run in float32 (as the paper's PyTorch layer does) on rows picked
+  // from a row-major copy, so no minibatch is copied; the parameters and Adam stay in double.
+  using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const RowMajorF Hf = H.cast<float>();
+  RowMajorF Wf(m, d), Gf(m, d), Zf(batch, m), dZf(batch, m);
+  Eigen::MatrixXd Z, dZ, Yb;
   std::vector<int> sb;
   std::vector<int> idx;
   Gradients g;
@@ -198,7 +204,6 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
     idx.assign(order.begin() + cursor, order.begin() + cursor + take);
     cursor += take;
 
-    Hb = H(idx, Eigen::all);
     Yb = Y(idx, Eigen::all);
     if (options.label_smoothing > 0) Yb = (Yb.array() * (1.0 - options.label_smoothing) + 0.5 * options.label_smoothing).matrix();
     sb.clear();
@@ -207,13 +212,18 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
       for (int i : idx) sb.push_back(skills[i]);
     }
 
-    const LossParts parts =
-        internal::LossAndGradientsUnchecked(result.layer, result.head, Hb, Yb, sb, config, &g);
+    Wf = result.layer.W.cast<float>();
+    kernels::GatheredRowsTimesTransposed(Hf.data(), d, idx, Wf.data(), m, d, Zf.data());
+    Z = Zf.topRows(take).cast<double>();
+    const LossParts parts = internal::LossFromLogits(result.layer, result.head, Z, Yb, sb, config, &g, &dZ);
     if (!std::isfinite(parts.loss)) {
       return absl::InternalError(absl::StrCat("loss became non-finite (", parts.loss,
                                               ") at step ", step, "; bce=", parts.bce,
                                               " ce=", parts.ce));
     }
+    dZf.topRows(take) = dZ.cast<float>();
+    kernels::TransposedTimesGatheredRows(dZf.data(), idx, Hf.data(), d, m, d, Gf.data());
+    g.W = Gf.cast<double>();
 
     if (options.weight_decay > 0) g.W += options.weight_decay * result.layer.W;
 

@@ -10,3 +10,7 @@ ct_add_test(NAME feature_transform_test
   SOURCES feature_transform_test.cc
   LIBS ct_concept
   LABELS concept unit)
+ct_add_test(NAME dense_kernels_test
+  SOURCES dense_kernels_test.cc
+  LIBS ct_concept
+  LABELS concept unit)
