@@ -1,7 +1,9 @@
-# Benchmarks (Google Benchmark). They are built, not run, by scripts/test.sh;
-# scripts/bench.sh runs them beside the Python peers.
+# Benchmarks (Google Benchmark). scripts/test.sh builds them; README "Benchmarks" runs them
+# (tree_bench beside sklearn on the same data).
 ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
 add_executable(tree_bench tree_bench.cc)
 target_link_libraries(tree_bench PRIVATE ct_tree benchmark::benchmark)
 add_executable(concept_layer_bench concept_layer_bench.cc)
 target_link_libraries(concept_layer_bench PRIVATE ct_concept benchmark::benchmark)
+add_executable(perception_bench perception_bench.cc)
+target_link_libraries(perception_bench PRIVATE ct_sim ct_image ct_encoder benchmark::benchmark)

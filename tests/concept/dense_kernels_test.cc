@@ -1,6 +1,8 @@
 #include "common/concept/dense_kernels.h"
 
+#include <cmath>
 #include <random>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -80,42 +82,45 @@ const std::vector<Case>& Cases() {
   return cases;
 }
 
-TEST(DenseKernelsTest, PortableKernelsMatchADoubleReference) {
+using ForwardFn = void (*)(const float*, size_t, const int*, size_t, const float*, int, int, float*);
+using BackwardFn = void (*)(const float*, const int*, size_t, const float*, size_t, int, int, float*);
+
+// Runs one implementation on every case, checks it against the reference and returns its
+// outputs, case after case, for comparisons between implementations.
+std::vector<std::vector<float>> CheckAgainstReference(ForwardFn forward, BackwardFn backward, const std::string& name) {
+  std::vector<std::vector<float>> outputs;
   for (const Case& c : Cases()) {
     const Data data = Make(c, 11 + c.d);
     const Reference ref = Compute(c, data);
     std::vector<float> z(c.picked * c.m, -7.0f), g(static_cast<size_t>(c.m) * c.d, -7.0f);
-    internal::PortableForward(data.x.data(), c.ld, data.rows.data(), data.rows.size(), data.w.data(), c.m, c.d,
-                              z.data());
-    internal::PortableBackward(data.dz.data(), data.rows.data(), data.rows.size(), data.x.data(), c.ld, c.m, c.d,
-                               g.data());
-    const std::string what = "portable d=" + std::to_string(c.d) + " m=" + std::to_string(c.m);
+    forward(data.x.data(), c.ld, data.rows.data(), data.rows.size(), data.w.data(), c.m, c.d, z.data());
+    backward(data.dz.data(), data.rows.data(), data.rows.size(), data.x.data(), c.ld, c.m, c.d, g.data());
+    const std::string what = name + " d=" + std::to_string(c.d) + " m=" + std::to_string(c.m);
     ExpectClose(z, ref.z, ref.z_bound, what + " forward");
     ExpectClose(g, ref.g, ref.g_bound, what + " backward");
+    outputs.push_back(std::move(z));
+    outputs.push_back(std::move(g));
   }
+  return outputs;
 }
 
-TEST(DenseKernelsTest, Avx2KernelsMatchADoubleReferenceAndThePortableOnes) {
+// The public entry points, in the same shape.
+void PublicForward(const float* x, size_t ld, const int* rows, size_t n, const float* w, int m, int d, float* z) {
+  GatheredRowsTimesTransposed(x, ld, std::span<const int>(rows, n), w, m, d, z);
+}
+void PublicBackward(const float* dz, const int* rows, size_t n, const float* x, size_t ld, int m, int d, float* g) {
+  TransposedTimesGatheredRows(dz, std::span<const int>(rows, n), x, ld, m, d, g);
+}
+
+TEST(DenseKernelsTest, PortableKernelsMatchADoubleReference) {
+  CheckAgainstReference(internal::PortableForward, internal::PortableBackward, "portable");
+}
+
+TEST(DenseKernelsTest, Avx2KernelsMatchADoubleReferenceAndRunBehindThePublicEntryPoints) {
   if (!internal::Avx2Compiled() || !internal::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2 + FMA here";
   EXPECT_STREQ(KernelIsa(), "avx2+fma");
-  for (const Case& c : Cases()) {
-    const Data data = Make(c, 11 + c.d);
-    const Reference ref = Compute(c, data);
-    std::vector<float> z(c.picked * c.m, -7.0f), g(static_cast<size_t>(c.m) * c.d, -7.0f);
-    internal::Avx2Forward(data.x.data(), c.ld, data.rows.data(), data.rows.size(), data.w.data(), c.m, c.d,
-                          z.data());
-    internal::Avx2Backward(data.dz.data(), data.rows.data(), data.rows.size(), data.x.data(), c.ld, c.m, c.d,
-                           g.data());
-    const std::string what = "avx2 d=" + std::to_string(c.d) + " m=" + std::to_string(c.m);
-    ExpectClose(z, ref.z, ref.z_bound, what + " forward");
-    ExpectClose(g, ref.g, ref.g_bound, what + " backward");
-    // The public entry points run the AVX2 form here.
-    std::vector<float> z2(z.size()), g2(g.size());
-    GatheredRowsTimesTransposed(data.x.data(), c.ld, data.rows, data.w.data(), c.m, c.d, z2.data());
-    TransposedTimesGatheredRows(data.dz.data(), data.rows, data.x.data(), c.ld, c.m, c.d, g2.data());
-    EXPECT_EQ(z2, z) << what;
-    EXPECT_EQ(g2, g) << what;
-  }
+  const auto avx2 = CheckAgainstReference(internal::Avx2Forward, internal::Avx2Backward, "avx2");
+  EXPECT_EQ(CheckAgainstReference(PublicForward, PublicBackward, "public"), avx2);
 }
 
 }  // namespace

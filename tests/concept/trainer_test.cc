@@ -220,18 +220,5 @@ TEST(ConceptTrainerTest, BadInputsAreRejected) {
   expect(Train(s.H, s.Y, {}, opt), "required when lambda > 0");
 }
 
-// Not an assertion: reports the paper-scale training time (Coffee: N=2750,
-// d=512, M=20, K=8, 1000 steps of batch 512).
-TEST(ConceptTrainerTest, PaperScaleTiming) {
-  Synthetic s = MakeSynthetic(2750, 512, 20, 8, 31, 32);
-  TrainOptions opt;
-  opt.lambda = 0.5;
-  auto r = Train(s.H, s.Y, s.skills, opt);
-  ASSERT_TRUE(r.ok()) << r.status();
-  std::printf("concept-layer training N=2750 d=512 M=20 K=8, 1000 steps, batch 512: %.3f s\n",
-              r->seconds);
-  RecordProperty("train_seconds", std::to_string(r->seconds));
-}
-
 }  // namespace
 }  // namespace concepttree::concept_layer

@@ -1,6 +1,5 @@
 #include "common/encoder/classic_encoder.h"
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -184,26 +183,6 @@ TEST(ClassicEncoder, FingerprintMatchesVersion) {
         << "block " << b << " of version " << kClassicEncoderVersion
         << ": features changed; bump kClassicEncoderVersion and update this fingerprint";
   }
-}
-
-// Not an assertion: prints the per-frame cost for the report / README.
-TEST(ClassicEncoder, ReportsTimePerFrame) {
-  ClassicEncoder enc;
-  const cv::Mat camera = testing_scenes::Render({.noise_seed = 5});
-  const cv::Mat frame = image::Preprocess(camera).value().image;
-  constexpr int kIterations = 200;
-  for (int i = 0; i < 10; ++i) (void)enc.Encode(frame);  // warm up
-  auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < kIterations; ++i) (void)enc.Encode(frame);
-  auto t1 = std::chrono::steady_clock::now();
-  for (int i = 0; i < kIterations; ++i) (void)image::Preprocess(camera);
-  auto t2 = std::chrono::steady_clock::now();
-  const double encode_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() / kIterations;
-  const double prep_ms = std::chrono::duration<double, std::milli>(t2 - t1).count() / kIterations;
-  std::printf("classic encoder: %.3f ms per 256x256 frame; preprocess 1280x720 -> 256: %.3f ms\n",
-              encode_ms, prep_ms);
-  RecordProperty("encode_ms", std::to_string(encode_ms));
-  RecordProperty("preprocess_ms", std::to_string(prep_ms));
 }
 
 }  // namespace

@@ -1,12 +1,10 @@
 // Simulated annotators, in-memory episodes, the live Kitchen and the episode directory.
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <string>
-#include <thread>
 
 #include <unistd.h>
 
@@ -175,21 +173,6 @@ TEST(KitchenTest, ExecutesAnySkillAndRefusesImpossibleOnes) {
   kitchen.Reset();
   EXPECT_EQ(kitchen.steps_done(), 0);
   EXPECT_FALSE(kitchen.state().heat_bread().door_open);
-}
-
-TEST(EpisodeTest, EpisodesInSeconds) {
-  // Printed, not asserted (shared machine). Two episodes; the paper's five scale linearly.
-  const auto t0 = std::chrono::steady_clock::now();
-  int frames = 0;
-  for (uint64_t seed = 0; seed < 2; ++seed) {
-    auto ep = GenerateEpisode("coffee", Split::kTrain, seed);
-    ASSERT_TRUE(ep.ok());
-    frames += ep->num_frames();
-  }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("[timing] 2 coffee training episodes in memory: %d frames (256x256) in %.1f s wall (%u threads), "
-              "%.2f ms/frame; 5 episodes (2750 frames) ~ %.1f s\n",
-              frames, s, std::thread::hardware_concurrency(), 1000.0 * s / frames, 2750.0 * s / frames);
 }
 
 // A short episode (two skills) for the directory tests.

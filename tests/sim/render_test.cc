@@ -1,6 +1,5 @@
 // The side-camera renderer: size, determinism, differences between steps and splits, the
-// fast centre-square path, and a printed (not asserted) timing.
-#include <chrono>
+// fast centre-square path (its cost: bench/perception_bench.cc).
 #include <cstdio>
 #include <vector>
 
@@ -102,39 +101,6 @@ TEST(RenderTest, CentreSquareMatchesTheFullFrame) {
       EXPECT_EQ(cv::norm(pre->image, r.RenderModelInput(p, 100 + f), cv::NORM_INF), 0.0);
     }
   }
-}
-
-TEST(RenderTest, TimingPerFrame) {
-  // Printed, not asserted: the machine may be shared.
-  const TaskSpec& t = GetTask("coffee");
-  const SceneModel model(t.task_id, SampleVariation(t.task_id, Split::kTest, 1));
-  const auto c0 = std::chrono::steady_clock::now();
-  const Renderer r(model.layout(), model.variation());
-  const double ctor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
-  const State s = State::Initial(t.task_id);
-  const State n = *s.Apply(t.expert_sequence[0]);
-  std::vector<ScenePose> poses;
-  for (int f = 0; f < kWindowFrames; ++f) poses.push_back(model.WindowPose(s, t.expert_sequence[0], n, f));
-  double full_ms = 0, fast_ms = 0;
-  int checksum = 0;
-  for (int rep = 0; rep < 2; ++rep) {
-    for (int f = 0; f < kWindowFrames; ++f) {
-      auto t0 = std::chrono::steady_clock::now();
-      const cv::Mat full = r.Render(poses[f], f);
-      auto pre = image::Preprocess(full);
-      auto t1 = std::chrono::steady_clock::now();
-      const cv::Mat fast = r.RenderModelInput(poses[f], f);
-      auto t2 = std::chrono::steady_clock::now();
-      full_ms += std::chrono::duration<double, std::milli>(t1 - t0).count();
-      fast_ms += std::chrono::duration<double, std::milli>(t2 - t1).count();
-      checksum += pre->image.at<cv::Vec3b>(10, 10)[0] + fast.at<cv::Vec3b>(10, 10)[0];
-    }
-  }
-  const int n_frames = 2 * kWindowFrames;
-  std::printf("[timing] renderer setup %.1f ms; per frame: render 1280x720 + preprocess %.2f ms, "
-              "RenderModelInput (256x256) %.2f ms (checksum %d)\n",
-              ctor_ms, full_ms / n_frames, fast_ms / n_frames, checksum);
-  SUCCEED();
 }
 
 }  // namespace
