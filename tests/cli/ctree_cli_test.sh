@@ -43,8 +43,15 @@ done
 check "label column ignored by predict" "[ \$(wc -l < '$work/p7b.txt') -eq \$(( \$(wc -l < '$CASES/case_7.csv') - 1 )) ]"
 "$CTREE" tree explain --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 2 > "$work/e.txt"
 check "explain prints a path" "grep -q 'leaf' '$work/e.txt' && grep -q 'node   0' '$work/e.txt'"
-"$CTREE" tree diagnose --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 0 --expected "open(fridge)" --json > "$work/d.json" 2>&1 || true
-check "diagnose answers (json or a clear reason)" "grep -q -e divergent_node -e 'already predicts' '$work/d.json'"
+# Diagnose row 0 against a skill the tree does not predict there (a divergent node), and
+# against the one it does (a refusal that says so, exit non-zero).
+pred0=$(head -n 1 "$work/p0.txt")
+for s in "open(fridge)" "close(fridge)" "move(mango, fridge)"; do [ "$s" != "$pred0" ] && other=$s && break; done
+"$CTREE" tree diagnose --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 0 --expected "$other" --json > "$work/d.json"
+check "diagnose finds where a wrong prediction diverges (exit 0, JSON)" "[ $? -eq 0 ] && \"$PY\" -c \"
+import json,sys; d=json.load(open('$work/d.json')); sys.exit(0 if d['divergent_node'] >= 0 else 1)\""
+"$CTREE" tree diagnose --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 0 --expected "$pred0" > "$work/d2.txt" 2>&1
+check "diagnose refuses when the tree already predicts the skill" "[ $? -ne 0 ] && grep -q 'already predicts' '$work/d2.txt'"
 
 # Errors name file, line and column, and exit non-zero.
 printf 'a,b,skill\n1,2,x\n3,nan,y\n' > "$work/nan.csv"

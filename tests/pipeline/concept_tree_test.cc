@@ -1,5 +1,6 @@
 #include "common/pipeline/concept_tree.h"
 
+#include <cstdio>
 #include <random>
 
 #include "common/model/model_file.h"
@@ -121,15 +122,29 @@ TEST(ConceptTree, WithoutHistoryAliasedStepsCollide) {
   ASSERT_TRUE(mf.ok()) << mf.status();
   auto policy = ConceptTreePolicy::Load(*mf);
   ASSERT_TRUE(policy.ok());
+  // Steps 2 and 4 (0-based) share the concept vector {1,1,0} but need different skills. The
+  // tree without history can only split them on the noise of the concept values, so on fresh
+  // frames it is right about as often as a coin (the history tree above is always right),
+  // while the steps that do not alias stay right.
   std::mt19937_64 rng(5);
-  // Steps 2 and 4 share the concept vector {1,1,0} but need different skills.
-  auto c2 = *policy->Concepts([&] {
-    Eigen::VectorXd h = toy.Features({1, 1, 0}, rng);
-    return std::vector<float>(h.data(), h.data() + h.size());
-  }());
-  auto d = policy->Decide(c2, nullptr);
-  ASSERT_TRUE(d.ok());
-  EXPECT_TRUE(d->skill == "close(microwave)" || d->skill == "move(bread, plate)");
+  int aliased_right = 0, other_right = 0;
+  constexpr int kReps = 40;
+  for (int rep = 0; rep < kReps; ++rep) {
+    for (size_t step = 0; step < toy.steps.size(); ++step) {
+      const Eigen::VectorXd h = toy.Features(toy.steps[step].first, rng);
+      auto c = policy->Concepts(std::vector<float>(h.data(), h.data() + h.size()));
+      ASSERT_TRUE(c.ok()) << c.status();
+      auto d = policy->Decide(*c, nullptr);
+      ASSERT_TRUE(d.ok()) << d.status();
+      const bool right = d->skill == toy.steps[step].second;
+      (step == 2 || step == 4 ? aliased_right : other_right) += right;
+    }
+  }
+  EXPECT_LE(aliased_right, 0.75 * 2 * kReps) << "without history the aliased steps cannot be told apart";
+  EXPECT_GE(aliased_right, 0.25 * 2 * kReps) << "one of the two aliased skills is still chosen";
+  EXPECT_GE(other_right, 0.95 * 4 * kReps) << "the steps that do not alias are read right";
+  std::printf("without history: aliased steps right %d of %d, others %d of %d\n", aliased_right, 2 * kReps,
+              other_right, 4 * kReps);
 }
 
 TEST(ConceptTree, RejectsBadInput) {
