@@ -166,8 +166,18 @@ TEST_F(StackIntegration, WholePath) {
     const grpc::Status st = policy->Predict(&ctx, pr, &d);
     ASSERT_TRUE(st.ok()) << st.error_message();
     EXPECT_EQ(d.model_version(), v1_version);
-    EXPECT_FALSE(d.skill().empty());
-    EXPECT_GT(d.path().steps_size(), 0);
+    // The decision is the leaf's most likely skill, reached by the printed path: every step's
+    // branch is the side of its threshold the value falls on.
+    ASSERT_GT(d.path().steps_size(), 0);
+    for (const auto& step : d.path().steps())
+      EXPECT_EQ(step.branch(), step.value() <= step.threshold() ? v1::BRANCH_LEFT : v1::BRANCH_RIGHT)
+          << step.concept_name() << " = " << step.value() << " vs " << step.threshold();
+    ASSERT_GT(d.leaf_distribution_size(), 0);
+    double best = -1;
+    std::string argmax;
+    for (const auto& p : d.leaf_distribution())
+      if (p.probability() > best) best = p.probability(), argmax = p.skill();
+    EXPECT_EQ(d.skill(), argmax);
     decisions.push_back(d);
   }
 
@@ -226,15 +236,16 @@ TEST_F(StackIntegration, WholePath) {
     EXPECT_EQ(n, 1);
   }
 
-  // 7. Diagnose one against a skill it did not predict.
+  // 7. Diagnose one against a skill the tree predicted for another decision (so a leaf
+  // predicts it): the diagnosis names the node where the two paths part.
   {
     std::string other;
-    for (const auto& p : d0.leaf_distribution())
-      if (p.skill() != d0.skill()) {
-        other = p.skill();
+    for (const auto& d : decisions)
+      if (d.skill() != d0.skill()) {
+        other = d.skill();
         break;
       }
-    ASSERT_FALSE(other.empty());
+    ASSERT_FALSE(other.empty()) << "the episode's decisions all chose " << d0.skill();
     v1::DiagnoseRequest dr;
     dr.set_decision_id(d0.decision_id());
     dr.set_expected_skill(other);
@@ -242,14 +253,10 @@ TEST_F(StackIntegration, WholePath) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
     const grpc::Status st = policy->Diagnose(&ctx, dr, &dg);
-    if (st.error_code() == grpc::StatusCode::NOT_FOUND) {
-      GTEST_LOG_(INFO) << "no leaf predicts " << other << " (" << st.error_message() << ")";
-    } else {
-      ASSERT_TRUE(st.ok()) << st.error_message();
-      EXPECT_FALSE(dg.concept_name().empty());
-      EXPECT_GE(dg.shared_prefix(), 1);
-      EXPECT_NE(dg.taken(), dg.required());
-    }
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_FALSE(dg.concept_name().empty());
+    EXPECT_GE(dg.shared_prefix(), 1);
+    EXPECT_NE(dg.taken(), dg.required());
   }
 
   // 8. A second job on the same frames reuses the feature cache.
