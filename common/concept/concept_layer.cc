@@ -4,25 +4,12 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/finite.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::concept_layer {
 namespace {
 
-// First non-finite entry of `m`, reported as "name(r,c)=value".
-template <typename Derived>
-absl::Status CheckFinite(const Eigen::MatrixBase<Derived>& m, const std::string& name) {
-  for (Eigen::Index c = 0; c < m.cols(); ++c) {
-    for (Eigen::Index r = 0; r < m.rows(); ++r) {
-      const double v = m(r, c);
-      if (!std::isfinite(v)) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(name, "(", r, ",", c, ") = ", v, " is not finite"));
-      }
-    }
-  }
-  return absl::OkStatus();
-}
 
 // Numerically stable log(1 + exp(u)).
 inline double Softplus(double u) { return std::max(u, 0.0) + std::log1p(std::exp(-std::abs(u))); }
@@ -45,9 +32,9 @@ absl::Status ConceptLayer::Validate() const {
         absl::StrCat("concept layer: W is ", W.rows(), "x", W.cols(), " but p has ", p.size(),
                      " and q has ", q.size(), " entries (want ", W.rows(), ")"));
   }
-  RETURN_IF_ERROR(CheckFinite(W, "W"));
-  RETURN_IF_ERROR(CheckFinite(p, "p"));
-  RETURN_IF_ERROR(CheckFinite(q, "q"));
+  RETURN_IF_ERROR(util::CheckFinite(W, "W"));
+  RETURN_IF_ERROR(util::CheckFinite(p, "p"));
+  RETURN_IF_ERROR(util::CheckFinite(q, "q"));
   return absl::OkStatus();
 }
 
@@ -58,7 +45,7 @@ absl::StatusOr<Eigen::MatrixXd> ConceptLayer::Logits(const Eigen::MatrixXd& H) c
                                                    " columns but the concept layer expects d=",
                                                    W.cols()));
   }
-  RETURN_IF_ERROR(CheckFinite(H, "features"));
+  RETURN_IF_ERROR(util::CheckFinite(H, "features"));
   Eigen::MatrixXd U = H * W.transpose();
   U.array().rowwise() *= p.transpose().array();
   U.array().rowwise() += q.transpose().array();
@@ -76,7 +63,7 @@ absl::StatusOr<Eigen::VectorXd> ConceptLayer::Forward(const Eigen::VectorXd& h) 
     return absl::InvalidArgumentError(absl::StrCat(
         "feature vector has size ", h.size(), " but the concept layer expects d=", W.cols()));
   }
-  RETURN_IF_ERROR(CheckFinite(h, "feature"));
+  RETURN_IF_ERROR(util::CheckFinite(h, "feature"));
   Eigen::VectorXd u = (W * h).cwiseProduct(p) + q;
   return u.unaryExpr([](double x) { return Sigmoid(x); }).eval();
 }
@@ -90,8 +77,8 @@ absl::Status SkillHead::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("skill head: A is ", A.rows(), "x", A.cols(),
                                                    " but b has ", b.size(), " entries"));
   }
-  RETURN_IF_ERROR(CheckFinite(A, "A"));
-  RETURN_IF_ERROR(CheckFinite(b, "b"));
+  RETURN_IF_ERROR(util::CheckFinite(A, "A"));
+  RETURN_IF_ERROR(util::CheckFinite(b, "b"));
   return absl::OkStatus();
 }
 
@@ -101,7 +88,7 @@ absl::StatusOr<Eigen::MatrixXd> SkillHead::Logits(const Eigen::MatrixXd& C) cons
     return absl::InvalidArgumentError(absl::StrCat(
         "concepts have ", C.cols(), " columns but the skill head expects M=", A.cols()));
   }
-  RETURN_IF_ERROR(CheckFinite(C, "concepts"));
+  RETURN_IF_ERROR(util::CheckFinite(C, "concepts"));
   Eigen::MatrixXd S = C * A.transpose();
   S.rowwise() += b.transpose();
   return S;
@@ -126,7 +113,7 @@ absl::Status ValidateTrainingInputs(const ConceptLayer& layer, const SkillHead* 
         "concept labels are ", Y.rows(), "x", Y.cols(), " but want ", H.rows(), "x",
         layer.num_concepts(), " (samples x concepts)"));
   }
-  RETURN_IF_ERROR(CheckFinite(H, "features"));
+  RETURN_IF_ERROR(util::CheckFinite(H, "features"));
   for (Eigen::Index c = 0; c < Y.cols(); ++c) {
     for (Eigen::Index r = 0; r < Y.rows(); ++r) {
       const double y = Y(r, c);

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/concept/dense_kernels.h"
+#include "common/util/random.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::concept_layer {
@@ -30,34 +31,14 @@ std::mt19937_64 MakeRng(uint64_t seed, uint64_t stream) {
   return std::mt19937_64(SplitMix64(seed ^ SplitMix64(stream)));
 }
 
-// Uniform double in [0,1) from the top 53 bits (platform independent).
-double Uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
-}
 
-// Uniform integer in [0, n) by rejection (platform independent).
-uint64_t UniformIndex(std::mt19937_64& rng, uint64_t n) {
-  const uint64_t limit = std::numeric_limits<uint64_t>::max() -
-                         std::numeric_limits<uint64_t>::max() % n;
-  uint64_t r;
-  do {
-    r = rng();
-  } while (r >= limit);
-  return r % n;
-}
 
 void FillUniform(Eigen::MatrixXd& m, double bound, std::mt19937_64& rng) {
   for (Eigen::Index c = 0; c < m.cols(); ++c) {
-    for (Eigen::Index r = 0; r < m.rows(); ++r) m(r, c) = (2.0 * Uniform01(rng) - 1.0) * bound;
+    for (Eigen::Index r = 0; r < m.rows(); ++r) m(r, c) = (2.0 * util::Uniform01(rng) - 1.0) * bound;
   }
 }
 
-void Shuffle(std::vector<int>& v, std::mt19937_64& rng) {
-  for (size_t i = v.size(); i > 1; --i) {
-    const size_t j = UniformIndex(rng, i);
-    std::swap(v[i - 1], v[j]);
-  }
-}
 
 // torch.optim.Adam update for one parameter block.
 template <typename T>
@@ -197,7 +178,7 @@ absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixX
                                                step - 1, " of ", options.steps));
     }
     if (cursor >= n) {
-      Shuffle(order, shuffle_rng);
+      util::Shuffle(order, shuffle_rng);
       cursor = 0;
     }
     const int take = std::min(batch, n - cursor);

@@ -1,3 +1,4 @@
+#include "common/util/hash.h"
 #include "common/encoder/onnx_encoder.h"
 
 #include <cmath>
@@ -18,15 +19,6 @@
 namespace concepttree::encoder {
 namespace {
 
-// Stable 64-bit content hash for the version string (FNV-1a).
-uint64_t Fnv1a64(const std::string& bytes) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 
 std::string FirstLine(const std::string& text) {
   const size_t nl = text.find('\n');
@@ -187,7 +179,7 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
   encoder->id_ = spec.id.empty() ? "onnx:" + path.stem().string() : spec.id;
   encoder->version_ = absl::StrFormat(
       "model=fnv1a64:%016x;input=%d;layer=%s;pool=%s;l2=%d;mean=%g,%g,%g;std=%g,%g,%g",
-      Fnv1a64(bytes), input_size, encoder->output_layer(),
+      util::Fnv1a64(bytes), input_size, encoder->output_layer(),
       std::string(PoolingName(spec.pooling)), spec.l2_normalize ? 1 : 0, spec.mean[0],
       spec.mean[1], spec.mean[2], spec.stddev[0], spec.stddev[1], spec.stddev[2]);
   if (spec.int8_output_scale > 0.0f) {

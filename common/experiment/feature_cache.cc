@@ -1,3 +1,4 @@
+#include "common/util/hash.h"
 #include "common/experiment/feature_cache.h"
 
 #include <sys/file.h>
@@ -14,21 +15,13 @@
 namespace concepttree::experiment {
 namespace {
 
-uint64_t Fnv1a(const void* data, size_t n, uint64_t h = 0xcbf29ce484222325ull) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  for (size_t i = 0; i < n; ++i) {
-    h ^= p[i];
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 
 }  // namespace
 
 uint64_t FeatureCache::KeyOf(const cv::Mat& image) {
   const int meta[3] = {image.rows, image.cols, image.type()};
-  uint64_t h = Fnv1a(meta, sizeof meta);
-  for (int y = 0; y < image.rows; ++y) h = Fnv1a(image.ptr(y), image.cols * image.elemSize(), h);
+  uint64_t h = util::Fnv1a64(meta, sizeof meta);
+  for (int y = 0; y < image.rows; ++y) h = util::Fnv1a64(image.ptr(y), image.cols * image.elemSize(), h);
   return h;
 }
 
@@ -41,7 +34,7 @@ absl::StatusOr<std::unique_ptr<FeatureCache>> FeatureCache::Open(const std::stri
   auto cache = std::unique_ptr<FeatureCache>(new FeatureCache());
   cache->dim_ = dim;
   cache->header_ = absl::StrCat("ctfc1 ", dim, " ", encoder_version, "\n");
-  const uint64_t id = Fnv1a(encoder_version.data(), encoder_version.size());
+  const uint64_t id = util::Fnv1a64(encoder_version.data(), encoder_version.size());
   for (int attempt = 0;; ++attempt) {
     cache->path_ = absl::StrFormat("%s/%016x-%d%s.ctfc", dir, id, dim, attempt ? absl::StrCat("-", attempt) : "");
     std::ifstream in(cache->path_, std::ios::binary);

@@ -1,3 +1,5 @@
+#include "common/util/random.h"
+#include "common/util/finite.h"
 #include "common/linear/sparse_linear.h"
 
 #include <algorithm>
@@ -11,31 +13,8 @@
 namespace concepttree::linear {
 namespace {
 
-uint64_t UniformIndex(std::mt19937_64& rng, uint64_t n) {
-  const uint64_t limit = std::numeric_limits<uint64_t>::max() -
-                         std::numeric_limits<uint64_t>::max() % n;
-  uint64_t r;
-  do {
-    r = rng();
-  } while (r >= limit);
-  return r % n;
-}
 
-void Shuffle(std::vector<int>& v, std::mt19937_64& rng) {
-  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[UniformIndex(rng, i)]);
-}
 
-absl::Status CheckFinite(const Eigen::MatrixXd& X, const char* what) {
-  for (Eigen::Index c = 0; c < X.cols(); ++c) {
-    for (Eigen::Index r = 0; r < X.rows(); ++r) {
-      if (!std::isfinite(X(r, c))) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(what, "(", r, ",", c, ") = ", X(r, c), " is not finite"));
-      }
-    }
-  }
-  return absl::OkStatus();
-}
 
 absl::Status CheckLabels(const Eigen::MatrixXd& X, const std::vector<int>& y, int k,
                          const char* what) {
@@ -98,7 +77,7 @@ absl::StatusOr<int> CheckTrain(const LabeledData& d, int num_classes) {
         absl::StrCat("need at least 2 classes, got num_classes = ", k));
   }
   RETURN_IF_ERROR(CheckLabels(d.X, d.y, k, "training set"));
-  RETURN_IF_ERROR(CheckFinite(d.X, "training X"));
+  RETURN_IF_ERROR(util::CheckFinite(d.X, "training X"));
   return k;
 }
 
@@ -221,7 +200,7 @@ absl::StatusOr<FitInfo> RunSaga(const Eigen::MatrixXd& Xs, const std::vector<int
           absl::StrCat("SAGA cancelled at epoch ", epoch, " (lambda = ", lambda, ")"));
     }
     info.epochs = epoch + 1;
-    Shuffle(order, rng);
+    util::Shuffle(order, rng);
     for (Eigen::Index start = 0; start < n; start += batch) {
       const Eigen::Index take = std::min(batch, n - start);
       idx.assign(order.begin() + start, order.begin() + start + take);
@@ -337,7 +316,7 @@ absl::StatusOr<double> LambdaMax(const Eigen::MatrixXd& X_std, const std::vector
     return absl::InvalidArgumentError(absl::StrCat("need >= 2 classes, got ", num_classes));
   }
   RETURN_IF_ERROR(CheckLabels(X_std, y, num_classes, "LambdaMax"));
-  RETURN_IF_ERROR(CheckFinite(X_std, "X"));
+  RETURN_IF_ERROR(util::CheckFinite(X_std, "X"));
   Eigen::MatrixXd Y = OneHot(y, num_classes);
   Y.rowwise() -= Y.colwise().mean();
   const double inner = (X_std.transpose() * Y).cwiseAbs().maxCoeff();
@@ -356,7 +335,7 @@ absl::StatusOr<double> ElasticNetObjective(const Eigen::MatrixXd& X_std,
                                                    W.cols(), ", b has ", b.size()));
   }
   RETURN_IF_ERROR(CheckLabels(X_std, y, static_cast<int>(W.rows()), "objective"));
-  RETURN_IF_ERROR(CheckFinite(X_std, "X"));
+  RETURN_IF_ERROR(util::CheckFinite(X_std, "X"));
   return ObjectiveUnchecked(X_std, y, W, b, lambda, alpha);
 }
 

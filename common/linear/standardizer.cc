@@ -1,3 +1,4 @@
+#include "common/util/finite.h"
 #include "common/linear/standardizer.h"
 
 #include <cmath>
@@ -7,17 +8,6 @@
 namespace concepttree::linear {
 namespace {
 
-absl::Status CheckFinite(const Eigen::MatrixXd& X, const char* what) {
-  for (Eigen::Index c = 0; c < X.cols(); ++c) {
-    for (Eigen::Index r = 0; r < X.rows(); ++r) {
-      if (!std::isfinite(X(r, c))) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(what, "(", r, ",", c, ") = ", X(r, c), " is not finite"));
-      }
-    }
-  }
-  return absl::OkStatus();
-}
 
 }  // namespace
 
@@ -27,7 +17,7 @@ absl::StatusOr<Standardizer> Standardizer::Fit(const Eigen::MatrixXd& X) {
         "standardiser needs at least 2 rows for an unbiased std, got ", X.rows()));
   }
   if (X.cols() == 0) return absl::InvalidArgumentError("standardiser got 0 columns");
-  if (auto s = CheckFinite(X, "X"); !s.ok()) return s;
+  if (auto s = util::CheckFinite(X, "X"); !s.ok()) return s;
   Standardizer st;
   const double n = static_cast<double>(X.rows());
   st.mean = X.colwise().mean().transpose();
@@ -51,7 +41,7 @@ absl::StatusOr<Eigen::MatrixXd> Standardizer::Transform(const Eigen::MatrixXd& X
     return absl::InvalidArgumentError(absl::StrCat(
         "input has ", X.cols(), " columns but the standardiser was fitted on ", mean.size()));
   }
-  if (auto s = CheckFinite(X, "X"); !s.ok()) return s;
+  if (auto s = util::CheckFinite(X, "X"); !s.ok()) return s;
   Eigen::MatrixXd out = X.rowwise() - mean.transpose();
   out.array().rowwise() /= scale.transpose().array();
   for (Eigen::Index c = 0; c < X.cols(); ++c) {

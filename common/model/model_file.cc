@@ -1,3 +1,4 @@
+#include "common/util/hash.h"
 #include "common/model/model_file.h"
 
 #include <cstring>
@@ -25,14 +26,6 @@ uint64_t GetLE(std::string_view s, size_t off, int n) {
 
 }  // namespace
 
-uint64_t Fnv1a64(std::string_view bytes) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 std::string SerializeModelFile(const v1::ModelFile& model) {
   v1::ModelFile copy = model;
@@ -41,7 +34,7 @@ std::string SerializeModelFile(const v1::ModelFile& model) {
   std::string out(kModelMagic, sizeof(kModelMagic));
   PutU32(&out, kModelFormatVersion);
   PutU64(&out, payload.size());
-  PutU64(&out, Fnv1a64(payload));
+  PutU64(&out, util::Fnv1a64(payload));
   out += payload;
   return out;
 }
@@ -69,7 +62,7 @@ absl::StatusOr<v1::ModelFile> ParseModelFile(std::string_view bytes, std::string
   if (payload.size() > length)
     return absl::DataLossError(
         absl::StrCat(source, ": model file has ", payload.size() - length, " unexpected trailing bytes"));
-  if (Fnv1a64(payload) != checksum)
+  if (util::Fnv1a64(payload) != checksum)
     return absl::DataLossError(absl::StrCat(source, ": model file checksum mismatch (the file is corrupt)"));
   v1::ModelFile m;
   if (!m.ParseFromArray(payload.data(), static_cast<int>(payload.size())))

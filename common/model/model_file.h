@@ -42,6 +42,5 @@ absl::StatusOr<tree::TreeModel> TreeFromProto(const v1::TreeParams& p);
 // the concept set and the tree's inputs (M or 2M with history).
 absl::Status ValidateModelFile(const v1::ModelFile& m);
 
-uint64_t Fnv1a64(std::string_view bytes);
 
 }  // namespace concepttree::model

@@ -18,6 +18,7 @@
 #include "common/store/sha256.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
+#include "common/util/uuid.h"
 
 namespace concepttree::store {
 
@@ -190,11 +191,8 @@ absl::Time Store::Now() const { return options_.clock ? options_.clock() : absl:
 int64_t Store::NowNs() const { return absl::ToUnixNanos(Now()); }
 
 std::string Store::NewUuid() {
-  // Version 4 (random) UUID.
-  const uint64_t hi = (uuid_rng_() & 0xffffffffffff0fffULL) | 0x0000000000004000ULL;
-  const uint64_t lo = (uuid_rng_() & 0x3fffffffffffffffULL) | 0x8000000000000000ULL;
-  return absl::StrFormat("%08x-%04x-%04x-%04x-%012x", hi >> 32, (hi >> 16) & 0xffff, hi & 0xffff, lo >> 48,
-                         lo & 0xffffffffffffULL);
+  const uint64_t hi = uuid_rng_();
+  return util::FormatUuidV4(hi, uuid_rng_());
 }
 
 absl::StatusOr<bool> Store::Exists(Database& db, const std::string& sql, const std::string& key) {

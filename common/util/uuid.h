@@ -1,6 +1,7 @@
 // Random (version 4) UUIDs for decision, command and job ids.
 //   std::string id = NewUuid();   // "3f1c6e2a-9b0d-4c1e-8f5a-2d7b9e0c4a61"
-// Thread-safety: safe; each thread draws from its own seeded generator.
+//   std::string id = FormatUuidV4(rng(), rng());   // from a generator of the caller's
+// Thread-safety: safe; NewUuid draws from a generator per thread.
 #pragma once
 
 #include <cstdint>
@@ -9,30 +10,35 @@
 
 namespace concepttree::util {
 
+// The version 4 UUID made of 128 random bits (`hi`, `lo`): the version and variant bits are set.
+inline std::string FormatUuidV4(uint64_t hi, uint64_t lo) {
+  hi = (hi & 0xFFFFFFFFFFFF0FFFull) | 0x0000000000004000ull;  // version 4
+  lo = (lo & 0x3FFFFFFFFFFFFFFFull) | 0x8000000000000000ull;  // variant 10
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string s;
+  s.reserve(36);
+  auto put = [&](uint64_t v, int nibbles) {
+    for (int i = nibbles - 1; i >= 0; --i) s.push_back(kHex[(v >> (4 * i)) & 0xF]);
+  };
+  put(hi >> 32, 8);
+  s.push_back('-');
+  put((hi >> 16) & 0xFFFF, 4);
+  s.push_back('-');
+  put(hi & 0xFFFF, 4);
+  s.push_back('-');
+  put(lo >> 48, 4);
+  s.push_back('-');
+  put(lo & 0xFFFFFFFFFFFFull, 12);
+  return s;
+}
+
 inline std::string NewUuid() {
   thread_local std::mt19937_64 rng([] {
     std::random_device rd;
     return (static_cast<uint64_t>(rd()) << 32) ^ rd();
   }());
-  uint64_t a = rng(), b = rng();
-  a = (a & 0xFFFFFFFFFFFF0FFFull) | 0x0000000000004000ull;  // version 4
-  b = (b & 0x3FFFFFFFFFFFFFFFull) | 0x8000000000000000ull;  // variant 10
-  static const char* hex = "0123456789abcdef";
-  std::string s;
-  s.reserve(36);
-  auto put = [&](uint64_t v, int nibbles) {
-    for (int i = nibbles - 1; i >= 0; --i) s.push_back(hex[(v >> (4 * i)) & 0xF]);
-  };
-  put(a >> 32, 8);
-  s.push_back('-');
-  put((a >> 16) & 0xFFFF, 4);
-  s.push_back('-');
-  put(a & 0xFFFF, 4);
-  s.push_back('-');
-  put(b >> 48, 4);
-  s.push_back('-');
-  put(b & 0xFFFFFFFFFFFFull, 12);
-  return s;
+  const uint64_t hi = rng();
+  return FormatUuidV4(hi, rng());
 }
 
 }  // namespace concepttree::util

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include <nlohmann/json.hpp>
+#include <google/protobuf/util/time_util.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -19,13 +20,6 @@ using Json = nlohmann::json;
 
 constexpr char kDefaultCamera[] = "side";
 
-void SetNow(google::protobuf::Timestamp* ts) {
-  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                      std::chrono::system_clock::now().time_since_epoch())
-                      .count();
-  ts->set_seconds(ns / 1000000000);
-  ts->set_nanos(static_cast<int32_t>(ns % 1000000000));
-}
 
 void SetWallIn(google::protobuf::Timestamp* ts, int ms) {
   const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -404,7 +398,7 @@ void GatewayCore::Ticker() {
     if (now >= next_beat) {
       next_beat = now + std::chrono::milliseconds(options_.heartbeat_ms);
       v1::GatewayMessage hb;
-      SetNow(hb.mutable_heartbeat()->mutable_time());
+      *hb.mutable_heartbeat()->mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
       for (auto& [id, r] : robots_)
         if (!r->session_id.empty() && r->link) r->link->Send(hb, false);
     }
@@ -440,7 +434,7 @@ void GatewayCore::FinalizeLocked(Command* c, v1::CommandState state, const std::
   if (IsFinalState(c->result.state())) return;
   c->result.set_state(state);
   c->result.set_reason(reason);
-  SetNow(c->result.mutable_ended());
+  *c->result.mutable_ended() = google::protobuf::util::TimeUtil::GetCurrentTime();
   Robot* r = FindRobotLocked(c->result.robot_id());
   if (r && r->command_id == c->result.command_id()) r->command_id.clear();
   Log(Fields({{"event", "command_final"},
@@ -588,7 +582,7 @@ v1::EpisodeEvent GatewayCore::EventFor(const Episode& e, const std::string& kind
 
 void GatewayCore::EmitLocked(v1::EpisodeEvent ev) {
   ev.set_event_sequence(next_event_++);
-  SetNow(ev.mutable_time());
+  *ev.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
   events_.push_back(std::move(ev));
   while (events_.size() > options_.max_events) events_.pop_front();
   cv_.notify_all();
@@ -1084,7 +1078,7 @@ absl::Status GatewayCore::RunSteps(Episode* e, const std::function<bool()>& clie
         c.set_step(step);
         c.set_state(v1::COMMAND_STATE_REJECTED);
         c.set_reason(reject);
-        SetNow(c.mutable_sent());
+        *c.mutable_sent() = google::protobuf::util::TimeUtil::GetCurrentTime();
         *c.mutable_ended() = c.sent();
         StoreCommand(e, c);
       }
@@ -1144,7 +1138,7 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
   r.set_decision_id(decision_id);
   r.set_episode_id(e->id);
   r.set_step(step);
-  SetNow(r.mutable_sent());
+  *r.mutable_sent() = google::protobuf::util::TimeUtil::GetCurrentTime();
   Robot* robot = FindRobotLocked(e->robot_id);
   std::string stop = StopReasonLocked(*e, client_gone);
   if (stop.empty() && !robot->command_id.empty())
@@ -1152,7 +1146,7 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
   if (!stop.empty()) {
     r.set_state(v1::COMMAND_STATE_REJECTED);
     r.set_reason(absl::StrCat("not sent: ", stop));
-    SetNow(r.mutable_ended());
+    *r.mutable_ended() = google::protobuf::util::TimeUtil::GetCurrentTime();
     return InsertCommandLocked(std::move(owned))->result;
   }
   r.set_session_id(robot->session_id);
@@ -1400,7 +1394,7 @@ absl::StatusOr<v1::OverrideResponse> GatewayCore::Override(const v1::OverrideReq
   o.set_skill(req.skill());
   o.set_reason(req.reason());
   o.set_operator_id(req.operator_id());
-  SetNow(o.mutable_time());
+  *o.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
   auto stored = peers_.put_override(o);
   std::lock_guard<std::mutex> lock(mu_);
   e->verdict_busy = false;

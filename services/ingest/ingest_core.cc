@@ -1,5 +1,7 @@
 #include "services/ingest/ingest_core.h"
 
+#include <google/protobuf/util/time_util.h>
+
 #include "absl/strings/str_cat.h"
 #include "common/image/image.h"
 #include "common/pipeline/frames.h"
@@ -8,13 +10,6 @@
 namespace concepttree::services {
 namespace {
 
-void SetNow(google::protobuf::Timestamp* ts) {
-  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                      std::chrono::system_clock::now().time_since_epoch())
-                      .count();
-  ts->set_seconds(ns / 1000000000);
-  ts->set_nanos(static_cast<int32_t>(ns % 1000000000));
-}
 
 }  // namespace
 
@@ -73,7 +68,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in) {
   f.mutable_crop()->set_y(prepared->crop.y);
   f.mutable_crop()->set_side(prepared->crop.side);
   f.mutable_crop()->set_output_size(prepared->image.cols);
-  SetNow(f.mutable_receive_time());
+  *f.mutable_receive_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
   const auto now = std::chrono::steady_clock::now();
 
   std::unique_lock<std::mutex> lock(mu_);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <google/protobuf/util/time_util.h>
 
 #include "absl/strings/str_cat.h"
 #include "common/tree/diagnosis.h"
@@ -13,13 +14,6 @@
 namespace concepttree::services {
 namespace {
 
-void SetNow(google::protobuf::Timestamp* ts) {
-  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                      std::chrono::system_clock::now().time_since_epoch())
-                      .count();
-  ts->set_seconds(ns / 1000000000);
-  ts->set_nanos(static_cast<int32_t>(ns % 1000000000));
-}
 
 // Concept values in the model's order; names, when given, must match the model's set.
 absl::StatusOr<Eigen::VectorXd> AlignConcepts(const v1::ConceptVector& v, const pipeline::ConceptTreePolicy& p,
@@ -177,7 +171,7 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
   *d.mutable_concepts() = ToVector(c, p);
   if (p.history()) *d.mutable_previous_concepts() = ToVector(prev ? *prev : c, p);
   FillDecision(pd, p, &d);
-  SetNow(d.mutable_time());
+  *d.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
   d.set_expected_skill(req.expected_skill());
   if (!req.dry_run()) {
     if (!backend_.put_decision) return absl::FailedPreconditionError("no store configured");
@@ -246,7 +240,7 @@ absl::StatusOr<v1::Intervention> PolicyEngine::Intervene(const v1::InterveneRequ
   *iv.mutable_new_path() = ToPathProto(pd);
   iv.set_new_skill(pd.skill);
   iv.set_operator_id(req.operator_id());
-  SetNow(iv.mutable_time());
+  *iv.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
   RETURN_IF_ERROR(backend_.put_intervention(iv));
   return iv;
 }
