@@ -37,8 +37,7 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Model(const s
       auto it = active_.find(task);
       if (it != active_.end()) return it->second;
     } else {
-      auto it = by_version_.find(version);
-      if (it != by_version_.end()) return it->second;
+      if (const auto* m = by_version_.Find(version)) return *m;
       for (const auto& [t, m] : active_)
         if (m->version == version) return m;
     }
@@ -47,8 +46,7 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Model(const s
   ASSIGN_OR_RETURN(v1::GetModelResponse m, source_->Fetch(task, version));
   ASSIGN_OR_RETURN(auto built, Build(m));
   std::lock_guard<std::mutex> lock(mu_);
-  if (by_version_.size() >= 8) by_version_.erase(by_version_.begin());
-  by_version_[version] = built;
+  by_version_.Put(version, built);
   return built;
 }
 

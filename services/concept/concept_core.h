@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "common/encoder/encoder.h"
 #include "common/pipeline/concept_tree.h"
+#include "common/util/lru_cache.h"
 #include "concepttree/v1/common.pb.h"
 #include "services/common/model_source.h"
 
@@ -50,7 +51,8 @@ class ConceptEngine {
   ModelSource* source_;
   std::mutex mu_;
   std::map<std::string, std::shared_ptr<const ConceptModel>> active_;      // by task
-  std::map<std::string, std::shared_ptr<const ConceptModel>> by_version_;  // small cache
+  // Models fetched by version (not the active ones), least recently used dropped first.
+  util::LruCache<std::string, std::shared_ptr<const ConceptModel>> by_version_{8};
 };
 
 // c -> ConceptVector with names.

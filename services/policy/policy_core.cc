@@ -109,7 +109,7 @@ absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Model(const std
     if (version.empty()) {
       if (auto it = active_.find(task); it != active_.end()) return it->second;
     } else {
-      if (auto it = by_version_.find(version); it != by_version_.end()) return it->second;
+      if (const auto* m = by_version_.Find(version)) return *m;
       for (const auto& [t, m] : active_)
         if (m->version == version) return m;
     }
@@ -118,8 +118,7 @@ absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Model(const std
   ASSIGN_OR_RETURN(v1::GetModelResponse m, backend_.models->Fetch(task, version));
   ASSIGN_OR_RETURN(auto built, Build(m));
   std::lock_guard<std::mutex> lock(mu_);
-  if (by_version_.size() >= 16) by_version_.erase(by_version_.begin());
-  by_version_[version] = built;
+  by_version_.Put(version, built);
   return built;
 }
 

@@ -18,6 +18,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/pipeline/concept_tree.h"
+#include "common/util/lru_cache.h"
 #include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/policy.pb.h"
 #include "services/common/model_source.h"
@@ -66,7 +67,8 @@ class PolicyEngine {
   PolicyBackend backend_;
   mutable std::mutex mu_;
   std::map<std::string, std::shared_ptr<const PolicyModel>> active_;
-  std::map<std::string, std::shared_ptr<const PolicyModel>> by_version_;
+  // Models fetched by version (not the active ones), least recently used dropped first.
+  util::LruCache<std::string, std::shared_ptr<const PolicyModel>> by_version_{16};
   struct EpisodeHistory {
     std::string model_version;
     Eigen::VectorXd previous;
