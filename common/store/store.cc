@@ -136,9 +136,15 @@ absl::Status ValidateFrame(const v1::Frame& f) {
   if (f.width() < 0 || f.height() < 0)
     return absl::InvalidArgumentError(
         absl::StrCat("frame.width and frame.height must be >= 0, got ", f.width(), " x ", f.height()));
-  if (f.step() < -1 || f.window_index() < -1)
-    return absl::InvalidArgumentError(absl::StrCat("frame.step and frame.window_index must be >= -1, got ",
-                                                   f.step(), " and ", f.window_index()));
+  if (f.has_step() != f.has_window_index())
+    return absl::InvalidArgumentError(absl::StrCat(
+        "frame.step and frame.window_index go together (both set for a frame in a skill window, both unset "
+        "outside one), got ", f.has_step() ? "step set" : "step unset", " and ",
+        f.has_window_index() ? "window_index set" : "window_index unset"));
+  if ((f.has_step() && f.step() < 0) || (f.has_window_index() && f.window_index() < 0))
+    return absl::InvalidArgumentError(absl::StrCat("frame.step and frame.window_index must be >= 0 when set, got ",
+                                                   f.step(), " and ", f.window_index(),
+                                                   " (leave both unset for a frame outside a skill window)"));
   switch (f.encoding()) {
     case v1::IMAGE_ENCODING_PNG:
       if (!StartsWith(f.image(), std::string_view("\x89PNG\r\n\x1a\n", 8)))
@@ -616,8 +622,8 @@ absl::StatusOr<int64_t> Store::InsertFrame(const v1::Frame& f, NewFileSet* new_f
   q.BindInt(11, f.crop().y());
   q.BindInt(12, f.crop().side());
   q.BindInt(13, f.crop().output_size());
-  q.BindInt(14, f.step());
-  q.BindInt(15, f.window_index());
+  q.BindInt(14, f.has_step() ? f.step() : -1);  // -1: outside a window (the column's default)
+  q.BindInt(15, f.has_window_index() ? f.window_index() : -1);
   q.BindText(16, sha);
   q.BindInt64(17, static_cast<int64_t>(f.image().size()));
   if (in_db) {
@@ -662,8 +668,8 @@ absl::StatusOr<v1::Frame> Store::ReadFrameRow(const Statement& q, bool with_imag
     f.mutable_crop()->set_side(q.ColumnInt(12));
     f.mutable_crop()->set_output_size(q.ColumnInt(13));
   }
-  f.set_step(q.ColumnInt(14));
-  f.set_window_index(q.ColumnInt(15));
+  if (q.ColumnInt(14) >= 0) f.set_step(q.ColumnInt(14));
+  if (q.ColumnInt(15) >= 0) f.set_window_index(q.ColumnInt(15));
   if (!with_image) return f;
   const std::string sha = q.ColumnText(16);
   const int64_t size = q.ColumnInt64(17);

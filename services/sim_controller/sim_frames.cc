@@ -20,8 +20,8 @@ absl::StatusOr<v1::Frame> ToWireFrame(const CameraFrame& f, const std::string& r
   out.set_camera_id(camera_id);
   out.set_episode_id(f.episode_id);
   out.set_sequence(f.sequence);
-  out.set_step(f.step);
-  out.set_window_index(f.window_index);
+  if (f.step >= 0) out.set_step(f.step);
+  if (f.window_index >= 0) out.set_window_index(f.window_index);
   out.mutable_capture_time()->set_seconds(f.capture_unix_ns / 1000000000);
   out.mutable_capture_time()->set_nanos(static_cast<int32_t>(f.capture_unix_ns % 1000000000));
   out.set_width(f.rgb.cols);

@@ -116,7 +116,7 @@ void LabelingBackend::LabelWindow(const Job& job) {
     std::map<int, int64_t> now;
     const absl::Status s = services::ReadStream<v1::Frame>("store.ListFrames", &ctx, reader.get(),
                                                            [&](const v1::Frame& f) {
-                                                             if (f.step() == job.step) now[f.window_index()] = f.frame_id();
+                                                             if (f.has_step() && f.step() == job.step) now[f.window_index()] = f.frame_id();
                                                              return true;
                                                            });
     if (!s.ok()) error = std::string(s.message());

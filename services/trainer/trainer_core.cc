@@ -291,10 +291,12 @@ absl::Status TrainerEngine::Run(Job* job) {
     pipeline::EpisodeData ed;
     ed.episode_id = le.info.episode_id();
     std::map<int, std::vector<const v1::Frame*>> by_step;
-    for (const auto& f : le.frames) by_step[f.step()].push_back(&f);
+    for (const auto& f : le.frames) by_step[f.has_step() ? f.step() : -1].push_back(&f);
     for (auto& [step, frames] : by_step) {
       if (step < 0 || step >= le.info.steps_size())
-        return absl::DataLossError(absl::StrCat("episode '", ed.episode_id, "': frame of step ", step,
+        return absl::DataLossError(absl::StrCat("episode '", ed.episode_id, "': ",
+                                                step < 0 ? std::string("a frame outside any skill window")
+                                                         : absl::StrCat("a frame of step ", step),
                                                 " but the episode has ", le.info.steps_size(), " steps"));
       std::sort(frames.begin(), frames.end(),
                 [](const v1::Frame* a, const v1::Frame* b) { return a->window_index() < b->window_index(); });

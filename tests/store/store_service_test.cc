@@ -181,6 +181,7 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
     v1::Frame f;
     f.set_episode_id("ep-1");
     f.set_sequence(i);
+    f.set_step(0);
     f.set_window_index(i % 3);
     f.set_encoding(v1::IMAGE_ENCODING_PNG);
     f.set_image(FakePng(std::to_string(i)));

@@ -84,8 +84,8 @@ class StoreFixture : public ::testing::Test {
     f.mutable_crop()->set_x(280);
     f.mutable_crop()->set_side(720);
     f.mutable_crop()->set_output_size(256);
-    f.set_step(step);
-    f.set_window_index(window_index);
+    if (step >= 0) f.set_step(step);  // -1: a frame outside any skill window
+    if (window_index >= 0) f.set_window_index(window_index);
     return f;
   }
 
@@ -453,6 +453,38 @@ TEST_P(StoreTest, FrameValidationAndMissingEpisode) {
   f.clear_image();
   f.set_encoding(v1::IMAGE_ENCODING_PNG);
   EXPECT_EQ(store_->PutFrame(f).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_P(StoreTest, FramesOutsideAWindowKeepStepAndIndexUnset) {
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-1")));
+  ASSERT_OK(store_->PutFrame(MakeFrame("ep-1", 0, 0, 0)));
+  ASSERT_OK(store_->PutFrame(MakeFrame("ep-1", 1, -1, -1)));  // e.g. after the window
+  v1::ListFramesRequest req;
+  req.set_episode_id("ep-1");
+  std::vector<v1::Frame> all;
+  ASSERT_OK(store_->ListFrames(req, [&](const v1::Frame& f) {
+    all.push_back(f);
+    return absl::OkStatus();
+  }));
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_TRUE(all[0].has_step() && all[0].has_window_index());
+  EXPECT_EQ(all[0].window_index(), 0);
+  EXPECT_FALSE(all[1].has_step()) << "an unset step must not come back as step 0";
+  EXPECT_FALSE(all[1].has_window_index());
+  req.set_decision_frames_only(true);
+  int decision = 0;
+  ASSERT_OK(store_->ListFrames(req, [&](const v1::Frame& f) {
+    EXPECT_EQ(f.sequence(), 0);
+    ++decision;
+    return absl::OkStatus();
+  }));
+  EXPECT_EQ(decision, 1) << "a frame without a window index is not a decision frame";
+
+  v1::Frame half = MakeFrame("ep-1", 2, 1, -1);
+  EXPECT_THAT(store_->PutFrame(half).status().message(), HasSubstr("go together"));
+  v1::Frame negative = MakeFrame("ep-1", 3, 0, 0);
+  negative.set_step(-1);
+  EXPECT_THAT(store_->PutFrame(negative).status().message(), HasSubstr("leave both unset"));
 }
 
 // ----------------------------------------------------------------------------------------
