@@ -5,12 +5,12 @@
 #include <thread>
 
 #include <nlohmann/json.hpp>
-#include <google/protobuf/util/time_util.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "common/util/uuid.h"
 #include "services/common/log_fields.h"
+#include "services/common/timestamp.h"
 
 namespace concepttree::services {
 namespace {
@@ -398,7 +398,7 @@ void GatewayCore::Ticker() {
     if (now >= next_beat) {
       next_beat = now + std::chrono::milliseconds(options_.heartbeat_ms);
       v1::GatewayMessage hb;
-      *hb.mutable_heartbeat()->mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+      *hb.mutable_heartbeat()->mutable_time() = NowTimestamp();
       for (auto& [id, r] : robots_)
         if (!r->session_id.empty() && r->link) r->link->Send(hb, false);
     }
@@ -434,7 +434,7 @@ void GatewayCore::FinalizeLocked(Command* c, v1::CommandState state, const std::
   if (IsFinalState(c->result.state())) return;
   c->result.set_state(state);
   c->result.set_reason(reason);
-  *c->result.mutable_ended() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *c->result.mutable_ended() = NowTimestamp();
   Robot* r = FindRobotLocked(c->result.robot_id());
   if (r && r->command_id == c->result.command_id()) r->command_id.clear();
   Log(Fields({{"event", "command_final"},
@@ -582,7 +582,7 @@ v1::EpisodeEvent GatewayCore::EventFor(const Episode& e, const std::string& kind
 
 void GatewayCore::EmitLocked(v1::EpisodeEvent ev) {
   ev.set_event_sequence(next_event_++);
-  *ev.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *ev.mutable_time() = NowTimestamp();
   events_.push_back(std::move(ev));
   while (events_.size() > options_.max_events) events_.pop_front();
   cv_.notify_all();
@@ -1078,7 +1078,7 @@ absl::Status GatewayCore::RunSteps(Episode* e, const std::function<bool()>& clie
         c.set_step(step);
         c.set_state(v1::COMMAND_STATE_REJECTED);
         c.set_reason(reject);
-        *c.mutable_sent() = google::protobuf::util::TimeUtil::GetCurrentTime();
+        *c.mutable_sent() = NowTimestamp();
         *c.mutable_ended() = c.sent();
         StoreCommand(e, c);
       }
@@ -1138,7 +1138,7 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
   r.set_decision_id(decision_id);
   r.set_episode_id(e->id);
   r.set_step(step);
-  *r.mutable_sent() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *r.mutable_sent() = NowTimestamp();
   Robot* robot = FindRobotLocked(e->robot_id);
   std::string stop = StopReasonLocked(*e, client_gone);
   if (stop.empty() && !robot->command_id.empty())
@@ -1146,7 +1146,7 @@ v1::CommandResult GatewayCore::Execute(Episode* e, const std::string& skill, con
   if (!stop.empty()) {
     r.set_state(v1::COMMAND_STATE_REJECTED);
     r.set_reason(absl::StrCat("not sent: ", stop));
-    *r.mutable_ended() = google::protobuf::util::TimeUtil::GetCurrentTime();
+    *r.mutable_ended() = NowTimestamp();
     return InsertCommandLocked(std::move(owned))->result;
   }
   r.set_session_id(robot->session_id);
@@ -1394,7 +1394,7 @@ absl::StatusOr<v1::OverrideResponse> GatewayCore::Override(const v1::OverrideReq
   o.set_skill(req.skill());
   o.set_reason(req.reason());
   o.set_operator_id(req.operator_id());
-  *o.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *o.mutable_time() = NowTimestamp();
   auto stored = peers_.put_override(o);
   std::lock_guard<std::mutex> lock(mu_);
   e->verdict_busy = false;

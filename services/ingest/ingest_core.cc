@@ -1,11 +1,10 @@
 #include "services/ingest/ingest_core.h"
 
-#include <google/protobuf/util/time_util.h>
-
 #include "absl/strings/str_cat.h"
 #include "common/image/image.h"
 #include "common/pipeline/frames.h"
 #include "common/util/status_macros.h"
+#include "services/common/timestamp.h"
 
 namespace concepttree::services {
 namespace {
@@ -68,7 +67,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in) {
   f.mutable_crop()->set_y(prepared->crop.y);
   f.mutable_crop()->set_side(prepared->crop.side);
   f.mutable_crop()->set_output_size(prepared->image.cols);
-  *f.mutable_receive_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *f.mutable_receive_time() = NowTimestamp();
   const auto now = std::chrono::steady_clock::now();
 
   std::unique_lock<std::mutex> lock(mu_);

@@ -3,13 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <google/protobuf/util/time_util.h>
 
 #include "absl/strings/str_cat.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/export.h"
 #include "common/util/status_macros.h"
 #include "common/util/uuid.h"
+#include "services/common/timestamp.h"
 
 namespace concepttree::services {
 namespace {
@@ -170,7 +170,7 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
   *d.mutable_concepts() = ToVector(c, p);
   if (p.history()) *d.mutable_previous_concepts() = ToVector(prev ? *prev : c, p);
   FillDecision(pd, p, &d);
-  *d.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *d.mutable_time() = NowTimestamp();
   d.set_expected_skill(req.expected_skill());
   if (!req.dry_run()) {
     if (!backend_.put_decision) return absl::FailedPreconditionError("no store configured");
@@ -239,7 +239,7 @@ absl::StatusOr<v1::Intervention> PolicyEngine::Intervene(const v1::InterveneRequ
   *iv.mutable_new_path() = ToPathProto(pd);
   iv.set_new_skill(pd.skill);
   iv.set_operator_id(req.operator_id());
-  *iv.mutable_time() = google::protobuf::util::TimeUtil::GetCurrentTime();
+  *iv.mutable_time() = NowTimestamp();
   RETURN_IF_ERROR(backend_.put_intervention(iv));
   return iv;
 }
