@@ -497,7 +497,11 @@ TEST(GatewayCore, AnEStoppedRobotStaysStoppedWhenItReconnects) {
   reg.set_robot_id("r9");
   reg.add_skills("open(box)");
   ASSERT_TRUE(core.Register(reg, link).ok());
-  const auto all = link->All();
+  // Heartbeats (every 20 ms here) may interleave under load; what matters is the order of the
+  // rest: the acceptance, then the latched e-stop, and nothing else.
+  std::vector<v1::GatewayMessage> all;
+  for (const auto& m : link->All())
+    if (!m.has_heartbeat()) all.push_back(m);
   ASSERT_EQ(all.size(), 2u);
   EXPECT_TRUE(all[0].has_accepted());
   EXPECT_TRUE(all[1].has_estop());
