@@ -5,13 +5,23 @@ if(NOT TARGET ct_sim)
   return()
 endif()
 find_package(SQLite3 REQUIRED)
+# store.cc (opening, clock, tasks) and one file per aggregate; shared internals in
+# store_internal.h / .cc.
 add_library(ct_store
+  audit.cc
+  commands.cc
+  concept_sets.cc
   database.cc
+  decisions.cc
   episode_import.cc
+  episodes.cc
   frame_files.cc
+  labels_features.cc
+  models.cc
   schema.cc
   sha256.cc
-  store.cc)
+  store.cc
+  store_internal.cc)
 target_link_libraries(ct_store
   PUBLIC ct_proto ct_model_proto SQLite::SQLite3 absl::status absl::statusor absl::synchronization absl::time
   PRIVATE ct_model ct_sim ct_sim_proto ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)

@@ -18,6 +18,7 @@
 #include "common/sim/task_proto.h"
 #include "common/store/frame_files.h"
 #include "common/store/store.h"
+#include "common/store/store_internal.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -84,6 +85,44 @@ std::string ProvenanceJson(const sim::Episode& ep, const std::string& path) {
   return j.dump();
 }
 
+// Frame `f` of window `w`: its file (named in episode.json's frames[], which must stay
+// inside `dir`), its metadata and its label vectors. `source` is episode.json's path.
+absl::StatusOr<PlannedFrame> PlanFrame(const std::filesystem::path& dir, const std::string& source,
+                                       const nlohmann::json& files, const sim::Episode& ep, const sim::SkillWindow& w,
+                                       int f) {
+  const int index = w.first_frame + f;
+  if (index < 0 || static_cast<size_t>(index) >= files.size() || !files[index].contains("file") ||
+      !files[index]["file"].is_string())
+    return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: no file name"));
+  const std::string rel = files[index]["file"].get<std::string>();
+  const std::filesystem::path relp = std::filesystem::path(rel).lexically_normal();
+  if (relp.is_absolute() || relp.empty() || *relp.begin() == "..")
+    return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: file '", rel,
+                                                   "' must be a path inside the episode directory"));
+  PlannedFrame pf;
+  pf.file = (dir / relp).string();
+  v1::Frame& m = pf.meta;
+  m.set_encoding(EncodingFromFileName(rel));
+  if (m.encoding() == v1::IMAGE_ENCODING_UNSPECIFIED)
+    return absl::InvalidArgumentError(
+        absl::StrCat(source, ": frames[", index, "]: file '", rel, "' is neither .png nor .jpg"));
+  m.set_camera_id("side");
+  m.set_sequence(index);
+  m.set_step(w.step);
+  m.set_window_index(f);
+  m.set_width(ep.frame_width);
+  m.set_height(ep.frame_height);
+  if (ep.storage == sim::FrameStorage::kCropped) {  // full camera frames are not cropped yet
+    m.mutable_crop()->set_x(ep.crop.x);
+    m.mutable_crop()->set_y(ep.crop.y);
+    m.mutable_crop()->set_side(ep.crop.side);
+    m.mutable_crop()->set_output_size(ep.frame_width);
+  }
+  if (static_cast<size_t>(f) < w.labels.size()) pf.labels = w.labels[f];
+  if (static_cast<size_t>(f) < w.truth.size()) pf.truth = w.truth[f].value;
+  return pf;
+}
+
 // Reads and validates the directory with the simulator's reader (ct_sim: format, version,
 // task, skills, concepts, windows tiling the frames, label vectors, every frame file
 // present), then lays out the rows to write. Frame images are not decoded: the store keeps
@@ -126,36 +165,7 @@ absl::StatusOr<ImportPlan> ReadPlan(const std::filesystem::path& dir) {
     st->set_skill(w.skill);
     st->set_num_frames(w.num_frames());
     for (int f = 0; f < w.num_frames(); ++f) {
-      const int index = w.first_frame + f;
-      if (index < 0 || static_cast<size_t>(index) >= files.size() || !files[index].contains("file") ||
-          !files[index]["file"].is_string())
-        return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: no file name"));
-      const std::string rel = files[index]["file"].get<std::string>();
-      const std::filesystem::path relp = std::filesystem::path(rel).lexically_normal();
-      if (relp.is_absolute() || relp.empty() || *relp.begin() == "..")
-        return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: file '", rel,
-                                                       "' must be a path inside the episode directory"));
-      PlannedFrame pf;
-      pf.file = (dir / relp).string();
-      v1::Frame& m = pf.meta;
-      m.set_encoding(EncodingFromFileName(rel));
-      if (m.encoding() == v1::IMAGE_ENCODING_UNSPECIFIED)
-        return absl::InvalidArgumentError(
-            absl::StrCat(source, ": frames[", index, "]: file '", rel, "' is neither .png nor .jpg"));
-      m.set_camera_id("side");
-      m.set_sequence(index);
-      m.set_step(w.step);
-      m.set_window_index(f);
-      m.set_width(ep.frame_width);
-      m.set_height(ep.frame_height);
-      if (ep.storage == sim::FrameStorage::kCropped) {  // full camera frames are not cropped yet
-        m.mutable_crop()->set_x(ep.crop.x);
-        m.mutable_crop()->set_y(ep.crop.y);
-        m.mutable_crop()->set_side(ep.crop.side);
-        m.mutable_crop()->set_output_size(ep.frame_width);
-      }
-      if (static_cast<size_t>(f) < w.labels.size()) pf.labels = w.labels[f];
-      if (static_cast<size_t>(f) < w.truth.size()) pf.truth = w.truth[f].value;
+      ASSIGN_OR_RETURN(PlannedFrame pf, PlanFrame(dir, source, files, ep, w, f));
       pf.labels_copied = copied_labels && f != 0;
       plan.frames.push_back(std::move(pf));
     }
@@ -195,7 +205,7 @@ absl::StatusOr<v1::Episode> Store::ImportEpisodeDir(const std::string& path, con
   // A store that knows nothing of the task yet gets the episode's concept set (frozen: it
   // is the reviewed set the simulator labels with) and the task's skill library.
   {
-    ASSIGN_OR_RETURN(bool has_set, Exists(*db_, "SELECT 1 FROM concept_sets WHERE task = ?", ep.task()));
+    ASSIGN_OR_RETURN(bool has_set, internal::Exists(*db_, "SELECT 1 FROM concept_sets WHERE task = ?", ep.task()));
     if (!has_set) {
       v1::ConceptSet set;
       set.set_task(ep.task());
@@ -204,7 +214,7 @@ absl::StatusOr<v1::Episode> Store::ImportEpisodeDir(const std::string& path, con
       for (const std::string& c : plan.concepts) set.add_concepts()->set_name(c);
       RETURN_IF_ERROR(InsertConceptSetRows(set));
     }
-    ASSIGN_OR_RETURN(bool has_lib, Exists(*db_, "SELECT 1 FROM skill_libraries WHERE task = ?", ep.task()));
+    ASSIGN_OR_RETURN(bool has_lib, internal::Exists(*db_, "SELECT 1 FROM skill_libraries WHERE task = ?", ep.task()));
     if (!has_lib) RETURN_IF_ERROR(UpsertSkillLibrary(plan.library));
   }
   const int64_t now = NowNs();

@@ -1,7 +1,10 @@
 // The annotation store: one SQLite database of tasks, concept sets, skill libraries,
 // episodes, frames, VLM labels, cached encoder features, models, decisions, interventions
 // and operator overrides, behind typed methods that take and return the concepttree.v1
-// messages. docs/STORE.md describes the schema and the error conventions.
+// domain messages (Frame, Episode, Label, Decision, ModelInfo, …) and, where the RPC
+// message is only an envelope, the plain types of store_types.h (FrameQuery, FeatureKey,
+// FrameFeatureVector, FeatureLookup). No gRPC here: services/store/ translates its requests.
+// docs/STORE.md describes the schema and the error conventions.
 //
 //   StoreOptions opt;
 //   opt.database.path = "/var/lib/concepttree/store.db";   // or ":memory:" in tests
@@ -47,6 +50,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "common/store/database.h"
+#include "common/store/store_types.h"
 #include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/model.pb.h"
 #include "concepttree/v1/store.pb.h"
@@ -65,21 +69,27 @@ struct StoreOptions {
   std::function<absl::Time()> clock;
 };
 
+// One class over every aggregate; the implementation is split by aggregate (the file named
+// at each group below). Shared internals: store_internal.h.
 class Store {
  public:
-  // Opens the database, applies pending migrations and refuses a schema newer than this
-  // code knows (FAILED_PRECONDITION).
+  // --- Opening (store.cc). Opens the database, applies pending migrations and refuses a
+  // schema newer than this code knows (FAILED_PRECONDITION).
   static absl::StatusOr<std::unique_ptr<Store>> Open(StoreOptions options);
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
 
-  // --- Tasks: created implicitly by the first concept set / library / episode / model.
+  // Directory of the content-addressed frame files ("" when images are BLOBs).
+  const std::string& frames_dir() const { return frames_dir_; }
+
+  // --- Tasks (store.cc): created implicitly by the first concept set / library / episode /
+  // model.
   absl::StatusOr<std::vector<std::string>> ListTasks();
 
-  // --- Concept sets. Version 0 assigns the next version; an explicit version creates that
-  // version or replaces an unfrozen one; a frozen one is immutable (FAILED_PRECONDITION).
-  // `frozen = true` in the set freezes it as it is stored.
+  // --- Concept sets (concept_sets.cc). Version 0 assigns the next version; an explicit
+  // version creates that version or replaces an unfrozen one; a frozen one is immutable
+  // (FAILED_PRECONDITION). `frozen = true` in the set freezes it as it is stored.
   absl::StatusOr<v1::ConceptSet> PutConceptSet(const v1::ConceptSet& set);
   // version 0 = the latest.
   absl::StatusOr<v1::ConceptSet> GetConceptSet(const std::string& task, int version);
@@ -88,11 +98,11 @@ class Store {
   // Idempotent. version 0 = the latest.
   absl::StatusOr<v1::ConceptSet> FreezeConceptSet(const std::string& task, int version);
 
-  // --- Skill libraries: one per task, replaced whole.
+  // --- Skill libraries (concept_sets.cc): one per task, replaced whole.
   absl::StatusOr<v1::SkillLibrary> PutSkillLibrary(const v1::SkillLibrary& library);
   absl::StatusOr<v1::SkillLibrary> GetSkillLibrary(const std::string& task);
 
-  // --- Episodes.
+  // --- Episodes (episodes.cc; the import in episode_import.cc).
   // Creates an empty episode (frames arrive with PutFrame). Steps must be numbered 0..n-1.
   absl::StatusOr<v1::Episode> CreateEpisode(const v1::Episode& episode);
   absl::StatusOr<v1::Episode> GetEpisode(const std::string& episode_id);
@@ -105,32 +115,35 @@ class Store {
   absl::StatusOr<v1::Episode> ImportEpisodeDir(const std::string& path, const std::string& episode_id,
                                                const std::string& robot_id);
 
-  // --- Frames.
+  // --- Frames (episodes.cc).
   // Stores the frame and returns its metadata with frame_id set; the image bytes are not
   // echoed back (GetFrame returns them). An episode_id must name an existing episode.
   absl::StatusOr<v1::Frame> PutFrame(const v1::Frame& frame);
   // The frame with its image (re-checked against its SHA-256).
   absl::StatusOr<v1::Frame> GetFrame(int64_t frame_id);
-  // Frames of an episode in (sequence, frame_id) order, one callback per frame, fetched in
-  // batches; a non-OK status from the callback stops the listing and is returned.
-  absl::Status ListFrames(const v1::ListFramesRequest& request,
-                          const std::function<absl::Status(const v1::Frame&)>& on_frame);
+  // The frames `query` selects (store_types.h) in (sequence, frame_id) order, one callback
+  // per frame, fetched in batches; a non-OK status from the callback stops the listing and
+  // is returned. NOT_FOUND for an unknown episode.
+  absl::Status ListFrames(const FrameQuery& query, const std::function<absl::Status(const v1::Frame&)>& on_frame);
 
-  // --- Labels. A label is keyed by (frame, concept, annotator, model, prompt version);
-  // storing the same key again replaces it. Returns the number stored.
-  absl::StatusOr<int> PutLabels(const v1::PutLabelsRequest& request);
+  // --- Labels (labels_features.cc). A label is keyed by (frame, concept, annotator, model,
+  // prompt version); storing the same key again replaces it. All or nothing; returns the
+  // number stored. Errors name the element ("labels[3].value must be 0 or 1, got 2").
+  absl::StatusOr<int> PutLabels(const std::vector<v1::Label>& labels);
   // Labels of the episode's frames, by frame then concept; empty annotator = all.
   absl::StatusOr<std::vector<v1::Label>> ListLabels(const std::string& episode_id, const std::string& annotator);
 
-  // --- Feature cache: frame × encoder id × encoder version → float32 vector. Storing an
-  // existing key replaces it; every vector of one encoder version has the same dimension.
-  absl::StatusOr<int> PutFeatures(const v1::PutFeaturesRequest& request);
+  // --- Feature cache (labels_features.cc): frame × encoder id × encoder version → float32
+  // vector. Storing an existing key replaces it; every vector of one encoder version has the
+  // same dimension. All or nothing; returns the number stored.
+  absl::StatusOr<int> PutFeatures(const FeatureKey& encoder, const std::vector<FrameFeatureVector>& features);
   // Found features in request order, and the requested frames that have none.
-  absl::StatusOr<v1::GetFeaturesResponse> GetFeatures(const v1::GetFeaturesRequest& request);
+  absl::StatusOr<FeatureLookup> GetFeatures(const FeatureKey& encoder, const std::vector<int64_t>& frame_ids);
 
-  // --- Models. PutModel validates the model file, fills the info from it where unset
-  // (task, version, history, encoder, sizes, metrics), assigns "<task>-<n>" when no version
-  // is given, and activates it in the same transaction when asked. Versions are immutable.
+  // --- Models (models.cc). PutModel validates the model file, fills the info from it where
+  // unset (task, version, history, encoder, sizes, metrics), assigns "<task>-<n>" when no
+  // version is given, and activates it in the same transaction when asked. Versions are
+  // immutable.
   absl::StatusOr<v1::ModelInfo> PutModel(const v1::ModelInfo& info, const v1::ModelFile& model, bool activate);
   absl::StatusOr<v1::GetModelResponse> GetModel(const std::string& model_version);
   // NOT_FOUND when the task has no active model.
@@ -141,8 +154,9 @@ class Store {
   // exactly one model per task is active at any time after the first activation.
   absl::StatusOr<v1::ModelInfo> ActivateModel(const std::string& model_version);
 
-  // --- Decisions. PutDecision assigns a UUID when decision_id is empty and the store's
-  // time when `time` is unset; `intervened` is derived from the interventions table.
+  // --- Decisions (decisions.cc; Audit in audit.cc). PutDecision assigns a UUID when
+  // decision_id is empty and the store's time when `time` is unset; `intervened` is derived
+  // from the interventions table.
   absl::StatusOr<v1::Decision> PutDecision(const v1::Decision& decision);
   absl::StatusOr<v1::Decision> GetDecision(const std::string& decision_id);
   // Decisions matching `filter` (every AuditRequest field), ordered by (time, decision_id),
@@ -150,6 +164,8 @@ class Store {
   // Always at least one page; the final one has last = true. A non-OK status from
   // `on_page` stops the query and is returned.
   absl::Status Audit(const v1::AuditRequest& filter, const std::function<absl::Status(const v1::AuditPage&)>& on_page);
+
+  // --- Interventions and operator overrides (decisions.cc).
   // Stores an intervention on an existing decision (UUID assigned when empty).
   absl::StatusOr<v1::Intervention> PutIntervention(const v1::Intervention& intervention);
   // Oldest first; NOT_FOUND for an unknown decision.
@@ -158,6 +174,8 @@ class Store {
   absl::StatusOr<v1::Override> PutOverride(const v1::Override& override_in);
   // Oldest first; NOT_FOUND for an unknown decision.
   absl::StatusOr<std::vector<v1::Override>> ListOverrides(const std::string& decision_id);
+
+  // --- Commands (commands.cc).
   // Inserts a command (or updates the row of the same command_id). command_id, skill and a
   // state are required; a non-empty decision_id must name a stored decision
   // (FAILED_PRECONDITION otherwise). An ended command (SUCCEEDED, ABORTED, CANCELED,
@@ -168,45 +186,47 @@ class Store {
   // two. Step, then sequence order; empty when there are none.
   absl::StatusOr<std::vector<v1::CommandResult>> ListCommands(const std::string& episode_id,
                                                               const std::string& decision_id);
+
+  // --- Episode reports (commands.cc).
   // The final report of a stored episode (FAILED_PRECONDITION for an unknown episode or a
   // report with running set); replaces an earlier report of the episode.
   absl::StatusOr<v1::EpisodeReport> PutEpisodeReport(const v1::EpisodeReport& report);
   // NOT_FOUND when the episode has no stored report.
   absl::StatusOr<v1::EpisodeReport> GetEpisodeReport(const std::string& episode_id);
 
-  // Directory of the content-addressed frame files ("" when images are BLOBs).
-  const std::string& frames_dir() const { return frames_dir_; }
-
  private:
   explicit Store(StoreOptions options);
+  // Clock and ids (store.cc).
   absl::Time Now() const;
   int64_t NowNs() const;
   std::string NewUuid();
 
-  // Whether a query with one bound text parameter returns a row.
-  static absl::StatusOr<bool> Exists(Database& db, const std::string& sql, const std::string& key);
-
-  // Helpers that run inside an open transaction (mu_ held).
+  // Helpers that run inside an open transaction (mu_ held), by aggregate.
+  // Tasks (store.cc).
   absl::Status EnsureTask(const std::string& task);
-  // A new concept-set version (set.version() >= 1) with its concepts, frozen if set.frozen().
+  // Concept sets and libraries (concept_sets.cc). A new concept-set version
+  // (set.version() >= 1) with its concepts, frozen if set.frozen().
   absl::Status InsertConceptSetRows(const v1::ConceptSet& set);
   absl::Status InsertConcepts(int64_t concept_set_id, const v1::ConceptSet& set);
+  absl::StatusOr<v1::ConceptSet> ReadConceptSet(const std::string& task, int version);
   // After validation.
   absl::Status UpsertSkillLibrary(const v1::SkillLibrary& library);
-  absl::StatusOr<v1::ConceptSet> ReadConceptSet(const std::string& task, int version);
-  absl::StatusOr<v1::Episode> ReadEpisode(const std::string& episode_id);
-  absl::StatusOr<v1::ModelInfo> ReadModelInfo(const std::string& model_version);
-  absl::StatusOr<v1::Decision> ReadDecision(const std::string& decision_id);
-  absl::Status RequireDecision(const std::string& decision_id, const char* field);
-  absl::Status ActivateLocked(const std::string& model_version, const std::string& task);
+  // Episodes and frames (episodes.cc).
   // Inserts the episode and its steps (ALREADY_EXISTS for a taken id).
   absl::Status InsertEpisodeRows(const v1::Episode& episode);
+  absl::StatusOr<v1::Episode> ReadEpisode(const std::string& episode_id);
   // Inserts one frame row (after ValidateFrame); a newly written image file is added to
   // `new_files` so that it is removed unless the caller's transaction commits.
   absl::StatusOr<int64_t> InsertFrame(const v1::Frame& frame, NewFileSet* new_files);
   absl::StatusOr<v1::Frame> ReadFrameRow(const Statement& q, bool with_image);
-  // Inserts or replaces one validated label.
+  // Labels (labels_features.cc): inserts or replaces one validated label.
   absl::Status UpsertLabel(const v1::Label& label, int64_t now_ns);
+  // Models (models.cc).
+  absl::StatusOr<v1::ModelInfo> ReadModelInfo(const std::string& model_version);
+  absl::Status ActivateLocked(const std::string& model_version, const std::string& task);
+  // Decisions (decisions.cc).
+  absl::StatusOr<v1::Decision> ReadDecision(const std::string& decision_id);
+  absl::Status RequireDecision(const std::string& decision_id, const char* field);
 
   StoreOptions options_;
   std::string frames_dir_;
@@ -216,7 +236,7 @@ class Store {
 };
 
 // Validation used by Store and available to callers that want to fail early (the ingest
-// service): INVALID_ARGUMENT naming the field.
+// service): INVALID_ARGUMENT naming the field. (episodes.cc)
 absl::Status ValidateFrame(const v1::Frame& frame);
 absl::Status ValidateEpisode(const v1::Episode& episode);
 

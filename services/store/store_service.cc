@@ -1,6 +1,8 @@
 #include "services/store/store_service.h"
 
 #include <filesystem>
+#include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "services/common/server.h"
@@ -31,6 +33,35 @@ grpc::Status ReplyList(absl::StatusOr<std::vector<T>> r, Field* field) {
 
 // Streams stop when the client goes away; the Store then sees a non-OK callback status.
 absl::Status ClientGone() { return absl::CancelledError("the client cancelled the stream or went away"); }
+
+// The RPC envelopes ↔ the Store's library types (common/store/store_types.h).
+store::FrameQuery ToFrameQuery(const v1::ListFramesRequest& req) {
+  return store::FrameQuery{.episode_id = req.episode_id(),
+                           .with_images = req.with_images(),
+                           .decision_frames_only = req.decision_frames_only()};
+}
+
+store::FeatureKey ToFeatureKey(const std::string& encoder_id, const std::string& encoder_version) {
+  return store::FeatureKey{.encoder_id = encoder_id, .encoder_version = encoder_version};
+}
+
+std::vector<store::FrameFeatureVector> ToFeatureVectors(
+    const google::protobuf::RepeatedPtrField<v1::FrameFeatures>& features) {
+  std::vector<store::FrameFeatureVector> out;
+  out.reserve(features.size());
+  for (const v1::FrameFeatures& f : features)
+    out.push_back({.frame_id = f.frame_id(), .values = std::vector<float>(f.values().begin(), f.values().end())});
+  return out;
+}
+
+void ToResponse(const store::FeatureLookup& lookup, v1::GetFeaturesResponse* out) {
+  for (const store::FrameFeatureVector& f : lookup.found) {
+    v1::FrameFeatures* ff = out->add_features();
+    ff->set_frame_id(f.frame_id);
+    ff->mutable_values()->Add(f.values.begin(), f.values.end());
+  }
+  out->mutable_missing_frame_ids()->Add(lookup.missing_frame_ids.begin(), lookup.missing_frame_ids.end());
+}
 
 }  // namespace
 
@@ -128,7 +159,7 @@ grpc::Status StoreServiceImpl::GetFrame(grpc::ServerContext* ctx, const v1::GetF
 grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
                                           grpc::ServerWriter<v1::Frame>* writer) {
   CT_STORE_CHECK_CALL(ctx);
-  absl::Status s = store_->ListFrames(*req, [&](const v1::Frame& f) -> absl::Status {
+  absl::Status s = store_->ListFrames(ToFrameQuery(*req), [&](const v1::Frame& f) -> absl::Status {
     if (ctx->IsCancelled() || !writer->Write(f)) return ClientGone();
     return absl::OkStatus();
   });
@@ -138,7 +169,7 @@ grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::Li
 grpc::Status StoreServiceImpl::PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req,
                                          v1::PutLabelsResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  absl::StatusOr<int> n = store_->PutLabels(*req);
+  absl::StatusOr<int> n = store_->PutLabels(std::vector<v1::Label>(req->labels().begin(), req->labels().end()));
   if (!n.ok()) return ToGrpcStatus(n.status());
   out->set_stored(*n);
   return grpc::Status::OK;
@@ -153,7 +184,8 @@ grpc::Status StoreServiceImpl::ListLabels(grpc::ServerContext* ctx, const v1::Li
 grpc::Status StoreServiceImpl::PutFeatures(grpc::ServerContext* ctx, const v1::PutFeaturesRequest* req,
                                            v1::PutFeaturesResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  absl::StatusOr<int> n = store_->PutFeatures(*req);
+  absl::StatusOr<int> n =
+      store_->PutFeatures(ToFeatureKey(req->encoder_id(), req->encoder_version()), ToFeatureVectors(req->features()));
   if (!n.ok()) return ToGrpcStatus(n.status());
   out->set_stored(*n);
   return grpc::Status::OK;
@@ -162,7 +194,12 @@ grpc::Status StoreServiceImpl::PutFeatures(grpc::ServerContext* ctx, const v1::P
 grpc::Status StoreServiceImpl::GetFeatures(grpc::ServerContext* ctx, const v1::GetFeaturesRequest* req,
                                            v1::GetFeaturesResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetFeatures(*req), out);
+  absl::StatusOr<store::FeatureLookup> got =
+      store_->GetFeatures(ToFeatureKey(req->encoder_id(), req->encoder_version()),
+                          std::vector<int64_t>(req->frame_ids().begin(), req->frame_ids().end()));
+  if (!got.ok()) return ToGrpcStatus(got.status());
+  ToResponse(*got, out);
+  return grpc::Status::OK;
 }
 
 grpc::Status StoreServiceImpl::PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req,

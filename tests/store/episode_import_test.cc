@@ -97,9 +97,7 @@ TEST_P(EpisodeImportTest, ImportsEpisodeFramesLabelsAndTruth) {
   EXPECT_EQ(lib->skills_size(), static_cast<int>(spec.skills.size()));
   EXPECT_EQ(lib->expert_sequence_size(), spec.num_steps());
 
-  v1::ListFramesRequest req;
-  req.set_episode_id(ep->episode_id());
-  req.set_with_images(true);
+  const FrameQuery req{.episode_id = ep->episode_id(), .with_images = true};
   std::vector<v1::Frame> frames;
   ASSERT_TRUE(store_->ListFrames(req, [&](const v1::Frame& f) {
                 frames.push_back(f);
@@ -185,10 +183,7 @@ TEST(EpisodeImportRendered, ImportsARenderedSimulatedEpisode) {
   auto labels = store->ListLabels(got->episode_id(), "sim-vlm");
   ASSERT_TRUE(labels.ok());
   EXPECT_EQ(labels->size(), static_cast<size_t>(ep->num_frames()) * spec.concepts.size());
-  v1::ListFramesRequest req;
-  req.set_episode_id(got->episode_id());
-  req.set_decision_frames_only(true);
-  req.set_with_images(true);
+  const FrameQuery req{.episode_id = got->episode_id(), .with_images = true, .decision_frames_only = true};
   int decision_frames = 0;
   ASSERT_TRUE(store->ListFrames(req, [&](const v1::Frame& f) {
                 EXPECT_EQ(f.width(), 256);

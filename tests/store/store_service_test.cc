@@ -252,5 +252,86 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   EXPECT_EQ(none->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
+// ListFrames, PutLabels, PutFeatures and GetFeatures go through the Store's library types
+// (store_types.h): every request field reaches the Store and every result field comes back.
+TEST_F(StoreServiceTest, LabelsAndFeaturesTranslateToTheLibraryTypes) {
+  v1::Episode ep;
+  ep.set_episode_id("ep-1");
+  ep.set_task("fruits-snacks");
+  v1::Episode ep_out;
+  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 2; ++i) {
+    v1::Frame f;
+    f.set_episode_id("ep-1");
+    f.set_sequence(i);
+    f.set_encoding(v1::IMAGE_ENCODING_PNG);
+    f.set_image(FakePng(std::to_string(i)));
+    v1::Frame out;
+    ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &out).ok());
+    ids.push_back(out.frame_id());
+  }
+
+  v1::PutLabelsRequest pl;
+  for (int64_t id : ids) {
+    v1::Label* l = pl.add_labels();
+    l->set_frame_id(id);
+    l->set_concept_name("door_open");
+    l->set_value(1);
+    l->set_annotator("human");
+    l->set_raw_reply("yes");
+  }
+  v1::PutLabelsResponse plr;
+  ASSERT_TRUE(stub_->PutLabels(Ctx().get(), pl, &plr).ok());
+  EXPECT_EQ(plr.stored(), 2);
+  auto labels = store_->ListLabels("ep-1", "human");
+  ASSERT_TRUE(labels.ok()) << labels.status();
+  ASSERT_EQ(labels->size(), 2u);
+  EXPECT_EQ((*labels)[1].raw_reply(), "yes");
+  pl.mutable_labels(1)->set_value(5);
+  grpc::Status s = stub_->PutLabels(Ctx().get(), pl, &plr);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("labels[1].value"));
+
+  v1::PutFeaturesRequest pf;
+  pf.set_encoder_id("classic");
+  pf.set_encoder_version("1");
+  v1::FrameFeatures* ff = pf.add_features();
+  ff->set_frame_id(ids[1]);
+  for (float v : {0.25f, -2.0f}) ff->add_values(v);
+  v1::PutFeaturesResponse pfr;
+  ASSERT_TRUE(stub_->PutFeatures(Ctx().get(), pf, &pfr).ok());
+  EXPECT_EQ(pfr.stored(), 1);
+  v1::GetFeaturesRequest gf;
+  gf.set_encoder_id("classic");
+  gf.set_encoder_version("1");
+  gf.add_frame_ids(ids[0]);
+  gf.add_frame_ids(ids[1]);
+  v1::GetFeaturesResponse got;
+  ASSERT_TRUE(stub_->GetFeatures(Ctx().get(), gf, &got).ok());
+  ASSERT_EQ(got.features_size(), 1);
+  EXPECT_EQ(got.features(0).frame_id(), ids[1]);
+  EXPECT_THAT(got.features(0).values(), ElementsAre(0.25f, -2.0f));
+  EXPECT_THAT(got.missing_frame_ids(), ElementsAre(ids[0]));
+  gf.set_encoder_version("");
+  s = stub_->GetFeatures(Ctx().get(), gf, &got);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("get_features.encoder_version"));
+  pf.set_encoder_id("");
+  s = stub_->PutFeatures(Ctx().get(), pf, &pfr);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("put_features.encoder_id"));
+
+  v1::ListFramesRequest lf;  // empty episode id: the library type's validation
+  auto ctx = Ctx();
+  auto frames = stub_->ListFrames(ctx.get(), lf);
+  v1::Frame f;
+  while (frames->Read(&f)) {
+  }
+  s = frames->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("list_frames.episode_id"));
+}
+
 }  // namespace
 }  // namespace concepttree::services

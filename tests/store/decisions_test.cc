@@ -1,0 +1,283 @@
+// Store tests: decisions, interventions and overrides (common/store/decisions.cc) and
+// the audit query (common/store/audit.cc).
+#include <string>
+#include <vector>
+
+#include "common/store/store.h"
+#include "gmock/gmock.h"
+#include "google/protobuf/util/message_differencer.h"
+#include "gtest/gtest.h"
+#include "tests/store/store_fixture.h"
+
+namespace concepttree::store {
+namespace {
+
+using ::google::protobuf::util::MessageDifferencer;
+using ::testing::ElementsAre;
+using ::testing::HasSubstr;
+using testing::Step;
+using testing::StoreTest;
+using testing::Ts;
+
+// ----------------------------------------------------------------------------------------
+// Decisions
+
+TEST_P(StoreTest, DecisionsRoundTripEveryField) {
+  AddModel("m1");
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-1")));
+  const int64_t frame = store_->PutFrame(MakeFrame("ep-1", 0, 0, 0))->frame_id();
+  v1::Decision d = MakeDecision("d-1", 1700000500, "open(fridge)", "open(fridge)");
+  d.set_episode_id("ep-1");
+  d.set_frame_id(frame);
+  *d.mutable_path()->add_steps() = Step(3, "mango_in_fridge", 0.25, 0.1, v1::CONCEPT_COPY_HISTORY);
+  d.mutable_time()->set_nanos(123456789);
+  auto* p2 = d.add_leaf_distribution();
+  p2->set_skill("close(fridge)");
+  p2->set_probability(0.25);
+  auto put = store_->PutDecision(d);
+  ASSERT_OK(put);
+  EXPECT_TRUE(MessageDifferencer::Equals(*put, d));
+  auto got = store_->GetDecision("d-1");
+  ASSERT_OK(got);
+  EXPECT_TRUE(MessageDifferencer::Equals(*got, d)) << got->DebugString();
+
+  // Id and time assigned when absent.
+  v1::Decision anon = MakeDecision("", 0, "close(fridge)");
+  anon.clear_time();
+  auto a = store_->PutDecision(anon);
+  ASSERT_OK(a);
+  EXPECT_THAT(a->decision_id(), ::testing::MatchesRegex("[0-9a-f]{8}-[0-9a-f]{4}-4[0-9a-f]{3}-[89ab][0-9a-f]{3}-[0-9a-f]{12}"));
+  EXPECT_GE(a->time().seconds(), 1700000000);
+  EXPECT_TRUE(store_->GetDecision(a->decision_id()).ok());
+
+  EXPECT_EQ(store_->PutDecision(d).status().code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store_->GetDecision("nope").status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_P(StoreTest, DecisionForeignKeysAreCheckedWithClearErrors) {
+  v1::Decision d = MakeDecision("d-1", 1700000500, "open(fridge)");
+  auto no_model = store_->PutDecision(d);
+  EXPECT_EQ(no_model.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(no_model.status().message(), HasSubstr("model 'm1' is not registered"));
+  AddModel("m1");
+  d.set_frame_id(42);
+  auto no_frame = store_->PutDecision(d);
+  EXPECT_EQ(no_frame.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(no_frame.status().message(), HasSubstr("frame 42"));
+  d.set_frame_id(0);
+  d.mutable_path()->mutable_steps(0)->clear_concept_name();
+  EXPECT_THAT(store_->PutDecision(d).status().message(), HasSubstr("decision.path.steps[0].concept_name"));
+  d.clear_path();
+  d.clear_skill();
+  EXPECT_EQ(store_->PutDecision(d).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(store_->GetDecision("d-1").status().code(), absl::StatusCode::kNotFound);
+}
+
+// A decision's episode is the run the policy decided in: live runs need not be stored.
+TEST_P(StoreTest, DecisionsOfALiveRunNeedNoStoredEpisode) {
+  AddModel("m1");
+  v1::Decision d = MakeDecision("d-1", 1700000500, "open(fridge)");
+  d.set_episode_id("live-run-7");
+  ASSERT_OK(store_->PutDecision(d));
+  v1::AuditRequest q;
+  q.set_episode_id("live-run-7");
+  EXPECT_THAT(Ids(AuditAll(q)), ElementsAre("d-1"));
+  EXPECT_EQ(store_->GetDecision("d-1")->episode_id(), "live-run-7");
+}
+
+// ----------------------------------------------------------------------------------------
+// Interventions and overrides
+
+TEST_P(StoreTest, InterventionsAndOverridesAreLinkedToTheirDecision) {
+  AddModel("m1");
+  ASSERT_OK(store_->PutDecision(MakeDecision("d-1", 1700000500, "open(fridge)")));
+  EXPECT_FALSE(store_->GetDecision("d-1")->intervened());
+
+  v1::Intervention iv;
+  iv.set_decision_id("d-1");
+  auto* e = iv.add_edits();
+  e->set_concept_name("door_open");
+  e->set_value(0.0);
+  *iv.mutable_new_path()->add_steps() = Step(0, "door_open", 0.5, 0.0);
+  iv.mutable_new_path()->set_leaf(1);
+  iv.set_new_skill("close(fridge)");
+  iv.set_operator_id("alice");
+  auto put = store_->PutIntervention(iv);
+  ASSERT_OK(put);
+  EXPECT_FALSE(put->intervention_id().empty());
+  EXPECT_EQ(put->edits(0).copy(), v1::CONCEPT_COPY_CURRENT);  // the default copy
+  v1::Intervention second = iv;
+  second.set_intervention_id("iv-2");
+  second.mutable_edits(0)->set_copy(v1::CONCEPT_COPY_HISTORY);
+  ASSERT_OK(store_->PutIntervention(second));
+  EXPECT_TRUE(store_->GetDecision("d-1")->intervened());
+
+  auto list = store_->ListInterventions("d-1");
+  ASSERT_OK(list);
+  ASSERT_EQ(list->size(), 2u);
+  EXPECT_TRUE(MessageDifferencer::Equals((*list)[0], *put));
+  EXPECT_EQ((*list)[1].intervention_id(), "iv-2");
+  EXPECT_EQ((*list)[1].edits(0).copy(), v1::CONCEPT_COPY_HISTORY);
+
+  v1::Override ov;
+  ov.set_decision_id("d-1");
+  ov.set_skill("close(fridge)");
+  ov.set_reason("door already open");
+  ov.set_operator_id("bob");
+  auto ovp = store_->PutOverride(ov);
+  ASSERT_OK(ovp);
+  auto ovs = store_->ListOverrides("d-1");
+  ASSERT_OK(ovs);
+  ASSERT_EQ(ovs->size(), 1u);
+  EXPECT_TRUE(MessageDifferencer::Equals((*ovs)[0], *ovp));
+
+  iv.set_decision_id("d-404");
+  auto orphan = store_->PutIntervention(iv);
+  EXPECT_EQ(orphan.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(orphan.status().message(), HasSubstr("intervention.decision_id: decision 'd-404' does not exist"));
+  ov.set_decision_id("d-404");
+  EXPECT_EQ(store_->PutOverride(ov).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(store_->ListInterventions("d-404").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store_->PutIntervention(second).status().code(), absl::StatusCode::kAlreadyExists);
+  iv.set_decision_id("d-1");
+  iv.clear_edits();
+  EXPECT_THAT(store_->PutIntervention(iv).status().message(), HasSubstr("intervention.edits is empty"));
+}
+
+// ----------------------------------------------------------------------------------------
+// Audit
+
+TEST_P(StoreTest, AuditFiltersEachField) {
+  AddModel("m1");
+  AddModel("m2");
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-1")));
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-2")));
+  // d1..d6 at increasing times.
+  std::vector<v1::Decision> ds = {
+      MakeDecision("d1", 100, "open(fridge)", "open(fridge)"),
+      MakeDecision("d2", 200, "move(mango, fridge)", "close(fridge)"),
+      MakeDecision("d3", 300, "close(fridge)", ""),
+      MakeDecision("d4", 400, "open(fridge)", "move(mango, fridge)"),
+      MakeDecision("d5", 500, "open(fridge)", ""),
+      MakeDecision("d6", 600, "close(fridge)", "close(fridge)"),
+  };
+  ds[0].set_episode_id("ep-1");
+  ds[1].set_episode_id("ep-1");
+  ds[2].set_episode_id("ep-2");
+  ds[3].set_robot_id("panda-2");
+  ds[4].set_model_version("m2");
+  *ds[5].mutable_path()->add_steps() = Step(4, "mango_in_fridge", 0.5, 0.7, v1::CONCEPT_COPY_HISTORY);
+  ds[1].mutable_path()->mutable_steps(0)->set_concept_name("mango_in_hand");
+  for (const auto& d : ds) ASSERT_OK(store_->PutDecision(d));
+  v1::Intervention iv;
+  iv.set_decision_id("d3");
+  iv.add_edits()->set_concept_name("door_open");
+  ASSERT_OK(store_->PutIntervention(iv));
+
+  auto ids = [&](auto&& setup) {
+    v1::AuditRequest q;
+    setup(q);
+    return Ids(AuditAll(q));
+  };
+  EXPECT_THAT(ids([](auto&) {}), ElementsAre("d1", "d2", "d3", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.set_episode_id("ep-1"); }), ElementsAre("d1", "d2"));
+  EXPECT_THAT(ids([](auto& q) { q.set_robot_id("panda-2"); }), ElementsAre("d4"));
+  EXPECT_THAT(ids([](auto& q) { *q.mutable_since() = Ts(300); }), ElementsAre("d3", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { *q.mutable_until() = Ts(300); }), ElementsAre("d1", "d2"));
+  EXPECT_THAT(ids([](auto& q) {
+                *q.mutable_since() = Ts(200);
+                *q.mutable_until() = Ts(400);
+              }),
+              ElementsAre("d2", "d3"));
+  EXPECT_THAT(ids([](auto& q) { q.set_model_version("m2"); }), ElementsAre("d5"));
+  EXPECT_THAT(ids([](auto& q) { q.set_predicted_skill("open(fridge)"); }), ElementsAre("d1", "d4", "d5"));
+  EXPECT_THAT(ids([](auto& q) { q.set_expected_skill("close(fridge)"); }), ElementsAre("d2", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.set_mismatch_only(true); }), ElementsAre("d2", "d4"));
+  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_fridge"); }), ElementsAre("d6"));
+  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_hand"); }), ElementsAre("d2"));
+  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("door_open"); }), ElementsAre("d1", "d3", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.set_intervened(1); }), ElementsAre("d3"));
+  EXPECT_THAT(ids([](auto& q) { q.set_intervened(2); }), ElementsAre("d1", "d2", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) {
+                q.set_predicted_skill("open(fridge)");
+                q.set_mismatch_only(true);
+                q.set_robot_id("panda-2");
+              }),
+              ElementsAre("d4"));
+  EXPECT_TRUE(ids([](auto& q) { q.set_episode_id("nope"); }).empty());
+
+  // Audited decisions carry their full content.
+  v1::AuditRequest q;
+  q.set_intervened(1);
+  auto got = AuditAll(q);
+  ASSERT_EQ(got.size(), 1u);
+  v1::Decision want = ds[2];
+  want.set_intervened(true);
+  EXPECT_TRUE(MessageDifferencer::Equals(got[0], want)) << got[0].DebugString();
+
+  v1::AuditRequest bad;
+  bad.set_intervened(3);
+  auto noop = [](const v1::AuditPage&) { return absl::OkStatus(); };
+  EXPECT_THAT(store_->Audit(bad, noop).message(), HasSubstr("audit.intervened"));
+  bad.set_intervened(0);
+  bad.set_page_size(-1);
+  EXPECT_EQ(store_->Audit(bad, noop).code(), absl::StatusCode::kInvalidArgument);
+  bad.set_page_size(0);
+  *bad.mutable_since() = Ts(500);
+  *bad.mutable_until() = Ts(100);
+  EXPECT_EQ(store_->Audit(bad, noop).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_P(StoreTest, AuditPagesByTimeThenIdWithALimit) {
+  AddModel("m1");
+  // 25 decisions; pairs share a timestamp so the id breaks ties.
+  for (int i = 24; i >= 0; --i) {
+    ASSERT_OK(store_->PutDecision(MakeDecision(std::string("d") + static_cast<char>('a' + i), 1000 + i / 2, "open(fridge)")));
+  }
+  std::vector<std::string> want;
+  for (int i = 0; i < 25; ++i) want.push_back(std::string("d") + static_cast<char>('a' + i));
+
+  v1::AuditRequest q;
+  q.set_page_size(10);
+  std::vector<int> sizes;
+  EXPECT_EQ(Ids(AuditAll(q, &sizes)), want);
+  EXPECT_THAT(sizes, ElementsAre(10, 10, 5));
+
+  q.set_page_size(5);
+  sizes.clear();
+  EXPECT_EQ(Ids(AuditAll(q, &sizes)), want);
+  EXPECT_THAT(sizes, ElementsAre(5, 5, 5, 5, 5));  // the fifth page knows it is the last
+
+  q.set_limit(12);
+  sizes.clear();
+  auto limited = Ids(AuditAll(q, &sizes));
+  EXPECT_EQ(limited, std::vector<std::string>(want.begin(), want.begin() + 12));
+  EXPECT_THAT(sizes, ElementsAre(5, 5, 2));
+
+  q.set_limit(0);
+  q.set_page_size(5000);  // capped at 1000
+  sizes.clear();
+  AuditAll(q, &sizes);
+  EXPECT_THAT(sizes, ElementsAre(25));
+
+  v1::AuditRequest none;
+  none.set_model_version("nope");
+  sizes.clear();
+  EXPECT_TRUE(AuditAll(none, &sizes).empty());
+  EXPECT_THAT(sizes, ElementsAre(0));  // one empty, last page
+
+  // Stopping from the callback.
+  int pages = 0;
+  q.set_page_size(5);
+  EXPECT_EQ(store_->Audit(q,
+                          [&](const v1::AuditPage&) {
+                            ++pages;
+                            return absl::CancelledError("client went away");
+                          })
+                .code(),
+            absl::StatusCode::kCancelled);
+  EXPECT_EQ(pages, 1);
+}
+
+}  // namespace
+}  // namespace concepttree::store
