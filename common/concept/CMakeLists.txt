@@ -4,6 +4,7 @@ add_library(ct_concept
   concept_layer.cc
   dense_kernels.cc
   feature_transform.cc
+  held_out.cc
   trainer.cc)
 target_link_libraries(ct_concept
   PUBLIC Eigen3::Eigen absl::status absl::statusor

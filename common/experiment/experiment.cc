@@ -53,7 +53,8 @@ int64_t SeedUnits(const sim::TaskSpec& t, const ExperimentOptions& o) {
   const int64_t hrows = HistoryRowsEstimate(t, o, fpw);
   const int lambda_depths = std::max(0, o.lambda_depth_max - o.lambda_depth_min + 1);
   int64_t u = 0;
-  u += ConceptLayerUnits(o, frames) * (static_cast<int64_t>(o.lambdas.size()) + 3);
+  u += ConceptLayerUnits(o, frames) * (static_cast<int64_t>(o.lambdas.size()) + 3 +
+                                       (o.held_out_decision_concepts ? o.data.train_episodes : 0));
   u += TreeUnits(hrows, 2 * m) * static_cast<int64_t>(o.depths.size() + o.lambdas.size() * lambda_depths + 3);
   u += TreeUnits(frames, m) * static_cast<int64_t>(o.depths.size());
   const int64_t lrows = std::min<int64_t>(hrows, o.linear_max_rows > 0 ? o.linear_max_rows : hrows);
@@ -67,9 +68,11 @@ bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.
 // Everything one seed of one task produces, before it is filed into the results.
 class SeedRunner {
  public:
-  SeedRunner(const ExperimentOptions& o, const TaskData& d, const ConditionedInputs* inputs,
+  // `main_lambda`: the task's λ; its VLM-label layer is the main ConceptTree's, the one whose
+  // decision modules train on held-out concepts (ExperimentOptions::held_out_decision_concepts).
+  SeedRunner(const ExperimentOptions& o, const TaskData& d, const ConditionedInputs* inputs, double main_lambda,
              uint32_t seed, ProgressBar* bar, std::string label)
-      : o_(o), d_(d), inputs_(inputs), seed_(seed), bar_(bar), label_(std::move(label)) {}
+      : o_(o), d_(d), inputs_(inputs), main_lambda_(main_lambda), seed_(seed), bar_(bar), label_(std::move(label)) {}
 
   // `alternative`: the other concept-layer recipe of the ablation (kSettingOtherLayer): the
   // conditioned layer (standardised inputs, weight decay 0.1) when the main one is the
@@ -90,15 +93,21 @@ class SeedRunner {
     cfg.weight_decay = !alternative ? o_.weight_decay : conditioned ? kAblationWeightDecay : 0.0;
     cfg.label_smoothing = alternative ? 0.0 : o_.label_smoothing;
     cfg.use_augmented = !alternative;
+    cfg.held_out_decision_concepts = o_.held_out_decision_concepts && target == ConceptTarget::kVlmLabels &&
+                                     !alternative && std::abs(lambda - main_lambda_) < 1e-12;
     ASSIGN_OR_RETURN(ConceptOutputs c, TrainConceptOutputs(d_, cfg));
-    bar_->Advance(ConceptLayerUnits(o_, d_.num_train_frames()), label_);
+    bar_->Advance(ConceptLayerUnits(o_, d_.num_train_frames()) *
+                      (cfg.held_out_decision_concepts ? 1 + static_cast<int64_t>(d_.train.size()) : 1),
+                  label_);
     return &cache_.emplace(key, std::move(c)).first->second;
   }
 
-  // Fits trees at `depths` on one set of rows; returns them by depth.
+  // Fits trees at `depths` on one set of rows; returns them by depth. The rows are the layer's
+  // decision concepts (held out for the main layer), or with `in_sample` its own reading of
+  // the training frames.
   absl::StatusOr<std::map<int, TreeRun>> Trees(const ConceptOutputs& c, bool history, const std::vector<int>& depths,
-                                              const std::string& what) {
-    ASSIGN_OR_RETURN(TreeRows rows, BuildTreeRows(d_, c.train_c, history));
+                                              const std::string& what, bool in_sample = false) {
+    ASSIGN_OR_RETURN(TreeRows rows, BuildTreeRows(d_, in_sample ? c.train_c : c.decision_c, history));
     std::map<int, TreeRun> out;
     for (int depth : depths) {
       bar_->SetLabel(absl::StrCat(label_, ": ", what, " depth ", depth));
@@ -125,6 +134,7 @@ class SeedRunner {
   const ExperimentOptions& o_;
   const TaskData& d_;
   const ConditionedInputs* inputs_;
+  double main_lambda_;
   uint32_t seed_;
   ProgressBar* bar_;
   std::string label_;
@@ -258,7 +268,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
       ExperimentResults& res = parts[s];
       ConceptAccuracyResult& acc = acc_parts[s];
       const uint32_t seed = static_cast<uint32_t>(s);
-      SeedRunner run(o, data, &inputs, seed, &bar,
+      SeedRunner run(o, data, &inputs, lam, seed, &bar,
                      absl::StrCat(task, " seed ", s + 1, "/", o.seeds));
       auto method = [&](const std::string& name, bool history) -> MethodResult& {
         return FindOrAdd(
@@ -406,24 +416,17 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
       // "w/o skill loss" ablation.
       bool no_skill_done = false;
       for (double l : o.lambdas) {
-        std::map<int, TreeRun> sweep;
-        const std::map<int, TreeRun>* trees = nullptr;
-        if (std::abs(l - lam) < 1e-12) {
-          std::vector<int> missing;
-          for (int dd : lambda_depths)
-            if (!main_trees[true].count(dd)) missing.push_back(dd);
-          if (!missing.empty()) {
-            ASSIGN_OR_RETURN(auto extra, run.Trees(*main_c, true, missing, "lambda sweep"));
-            for (auto& [dd, t] : extra) main_trees[true].emplace(dd, std::move(t));
-          }
-          trees = &main_trees[true];
-        } else {
-          ASSIGN_OR_RETURN(const ConceptOutputs* c, run.Concepts(ConceptTarget::kVlmLabels, l));
-          std::vector<int> ds = lambda_depths;
-          if (l == 0.0 && !Contains(ds, md)) ds.push_back(md);
-          ASSIGN_OR_RETURN(sweep, run.Trees(*c, true, ds, absl::StrCat("lambda ", l)));
-          trees = &sweep;
-        }
+        // Every λ alike: trees on the layer's in-sample concepts (held-out ones would cost a
+        // layer per training episode for each λ); the main λ's in-sample row is
+        // kSettingInSampleConcepts.
+        ASSIGN_OR_RETURN(const ConceptOutputs* c, run.Concepts(ConceptTarget::kVlmLabels, l));
+        std::vector<int> ds = lambda_depths;
+        if (l == 0.0 && !Contains(ds, md)) ds.push_back(md);
+        if (std::abs(l - lam) < 1e-12 && !Contains(ds, md)) ds.push_back(md);
+        using TreesByDepth = std::map<int, TreeRun>;
+        ASSIGN_OR_RETURN(TreesByDepth sweep, run.Trees(*c, true, ds, absl::StrCat("lambda ", l), true));
+        const std::map<int, TreeRun>* trees = &sweep;
+        if (std::abs(l - lam) < 1e-12) put_setting(kSettingInSampleConcepts, trees->at(md));
         for (int dd : lambda_depths) {
           LambdaPoint& p = FindOrAdd(
               res.lambda, [&](const LambdaPoint& x) { return x.task == task && x.lambda == l && x.depth == dd; },
@@ -443,21 +446,21 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
       }
       if (!no_skill_done) {
         ASSIGN_OR_RETURN(const ConceptOutputs* c0, run.Concepts(ConceptTarget::kVlmLabels, 0.0));
-        ASSIGN_OR_RETURN(auto t0, run.Trees(*c0, true, {md}, "w/o skill loss"));
+        ASSIGN_OR_RETURN(auto t0, run.Trees(*c0, true, {md}, "w/o skill loss", true));
         put_setting(kSettingNoSkillLoss, t0.at(md));
       }
 
       // ---- The other concept-layer recipe (conditioned vs the paper's raw layer), with history.
       {
         ASSIGN_OR_RETURN(const ConceptOutputs* cr, run.Concepts(ConceptTarget::kVlmLabels, lam, /*alternative=*/true));
-        ASSIGN_OR_RETURN(auto tr, run.Trees(*cr, true, {md}, "other concept layer"));
+        ASSIGN_OR_RETURN(auto tr, run.Trees(*cr, true, {md}, "other concept layer", true));
         put_setting(o.condition_inputs ? kSettingRawLayer : kSettingConditionedLayer, tr.at(md));
       }
 
       // ---- Similarity-target ablation (ConceptTree with the concept layer on similarity targets).
       {
         ASSIGN_OR_RETURN(const ConceptOutputs* cs, run.Concepts(ConceptTarget::kSimilarity, lam));
-        ASSIGN_OR_RETURN(auto ts, run.Trees(*cs, true, {md}, "similarity target"));
+        ASSIGN_OR_RETURN(auto ts, run.Trees(*cs, true, {md}, "similarity target", true));
         put_setting(kSettingSimilarity, ts.at(md));
       }
 
@@ -468,7 +471,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
         LinearConfig slc;
         slc.selection = LinearConfig::Selection::kWongTolerance;
         slc.batch_size = 256;
-        ASSIGN_OR_RETURN(LinearRun a, run.Linear(main_c->train_c, main_c->test_c, history, slc, kConceptSlc));
+        ASSIGN_OR_RETURN(LinearRun a, run.Linear(main_c->decision_c, main_c->test_c, history, slc, kConceptSlc));
         LinearConfig vlg;
         vlg.selection = LinearConfig::Selection::kConceptsPerClass;
         vlg.max_concepts_per_class = 5;

@@ -60,6 +60,7 @@ inline constexpr char kSettingNoSkillLoss[] = "w/o skill loss";
 inline constexpr char kSettingSimilarity[] = "w/ similarity target";
 inline constexpr char kSettingRawLayer[] = "paper's raw concept layer";
 inline constexpr char kSettingConditionedLayer[] = "w/ standardised inputs + weight decay";
+inline constexpr char kSettingInSampleConcepts[] = "tree on in-sample concepts";
 // The weight decay of the conditioned layer in that ablation.
 inline constexpr double kAblationWeightDecay = 0.1;
 
@@ -81,6 +82,11 @@ struct ExperimentOptions {
   // < 0: pipeline::DefaultWeightDecay of the encoder kind (0.1 onnx, 0 classic).
   double weight_decay = -1.0;
   double label_smoothing = 0.0;
+  // The main ConceptTree's decision modules (its trees, ConceptSLC's head) train on held-out
+  // concept values (ConceptLayerConfig::held_out_decision_concepts; measured, docs/RESULTS.md);
+  // false: on the layer's own reading of its training frames. The λ sweep and the other
+  // ablations train on in-sample values; kSettingInSampleConcepts is the main layer in sample.
+  bool held_out_decision_concepts = true;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
   std::vector<double> lambdas = {0.0, 0.05, 0.1, 0.2, 0.5, 1.0};

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/concept/held_out.h"
 #include "common/concept/trainer.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/history.h"
@@ -68,30 +69,40 @@ absl::StatusOr<ConditionedInputs> ConditionInputs(const TaskData& data,
   return c;
 }
 
-absl::StatusOr<ConceptOutputs> TrainConceptOutputs(const TaskData& data, const ConceptLayerConfig& cfg) {
-  const auto t0 = Clock::now();
-  ConceptOutputs out;
-  out.config = cfg;
-  Eigen::MatrixXd y =
-      cfg.target == ConceptTarget::kVlmLabels ? data.train_labels : SimilarityTargets(data.train_similarity);
-  // Augmented copies train the layer beside the frames they copy (labels, skill, targets).
-  const Eigen::Index n_aug = cfg.use_augmented ? static_cast<Eigen::Index>(data.train_aug_source.size()) : 0;
+namespace {
+
+// The training rows of one concept layer: features, targets and skills (augmented copies
+// beside the frames they copy), restricted to the frames of `episodes` (empty: all).
+struct LayerRows {
+  Eigen::MatrixXd h, y;
+  std::vector<int> skills;
+};
+
+LayerRows SelectLayerRows(const TaskData& data, const ConceptLayerConfig& cfg, const Eigen::MatrixXd& y_all,
+                          const std::vector<bool>& keep_frame) {
   const Eigen::MatrixXd& h_train = cfg.inputs ? cfg.inputs->train : data.train_features;
   const Eigen::MatrixXd& h_aug = cfg.inputs ? cfg.inputs->aug : data.train_aug_features;
-  Eigen::MatrixXd h_all;
-  std::vector<int> skills = data.train_class;
-  if (n_aug > 0) {
-    h_all.resize(h_train.rows() + n_aug, h_train.cols());
-    h_all << h_train, h_aug;
-    Eigen::MatrixXd y_all(y.rows() + n_aug, y.cols());
-    y_all.topRows(y.rows()) = y;
-    for (Eigen::Index i = 0; i < n_aug; ++i) {
-      y_all.row(y.rows() + i) = y.row(data.train_aug_source[i]);
-      skills.push_back(data.train_class[data.train_aug_source[i]]);
-    }
-    y = std::move(y_all);
+  const Eigen::Index n_aug = cfg.use_augmented ? static_cast<Eigen::Index>(data.train_aug_source.size()) : 0;
+  std::vector<std::pair<bool, Eigen::Index>> picked;  // (augmented, row)
+  for (Eigen::Index i = 0; i < h_train.rows(); ++i)
+    if (keep_frame[i]) picked.push_back({false, i});
+  for (Eigen::Index i = 0; i < n_aug; ++i)
+    if (keep_frame[data.train_aug_source[i]]) picked.push_back({true, i});
+  LayerRows r;
+  r.h.resize(static_cast<Eigen::Index>(picked.size()), h_train.cols());
+  r.y.resize(r.h.rows(), y_all.cols());
+  for (size_t k = 0; k < picked.size(); ++k) {
+    const auto [aug, i] = picked[k];
+    const Eigen::Index src = aug ? data.train_aug_source[i] : i;
+    r.h.row(k) = aug ? h_aug.row(i) : h_train.row(i);
+    r.y.row(k) = y_all.row(src);
+    r.skills.push_back(data.train_class[src]);
   }
-  const Eigen::MatrixXd& h = n_aug > 0 ? h_all : h_train;
+  return r;
+}
+
+absl::StatusOr<concept_layer::TrainResult> TrainLayer(const TaskData& data, const ConceptLayerConfig& cfg,
+                                                      const LayerRows& rows) {
   concept_layer::TrainOptions co;
   co.lambda = cfg.lambda;
   co.steps = cfg.steps;
@@ -100,14 +111,49 @@ absl::StatusOr<ConceptOutputs> TrainConceptOutputs(const TaskData& data, const C
   co.progress_every = std::max(1, cfg.steps);
   co.weight_decay = cfg.weight_decay;
   co.label_smoothing = cfg.label_smoothing;
-  ASSIGN_OR_RETURN(concept_layer::TrainResult r, concept_layer::Train(h, y, skills, co));
-  out.layer = cfg.inputs ? cfg.inputs->transform.FoldIntoLayer(r.layer) : std::move(r.layer);
+  ASSIGN_OR_RETURN(concept_layer::TrainResult r, concept_layer::Train(rows.h, rows.y, rows.skills, co));
+  if (cfg.inputs) r.layer = cfg.inputs->transform.FoldIntoLayer(r.layer);
+  return r;
+}
+
+Eigen::MatrixXd Sigmoid(const Eigen::MatrixXd& u) { return (1.0 / (1.0 + (-u.array()).exp())).matrix(); }
+
+// decision_c: every training episode's frames read by a layer trained on the other episodes.
+absl::StatusOr<Eigen::MatrixXd> HeldOutConcepts(const TaskData& data, const ConceptLayerConfig& cfg,
+                                                const Eigen::MatrixXd& y) {
+  std::vector<int> episode_of_row(static_cast<size_t>(data.num_train_frames()), -1);
+  for (size_t e = 0; e < data.train.size(); ++e)
+    for (const WindowRef& w : data.train[e].windows)
+      for (int i = 0; i < w.rows; ++i) episode_of_row[w.row_begin + i] = static_cast<int>(e);
+  auto train_without = [&](const std::vector<bool>& keep) -> absl::StatusOr<concept_layer::ConceptLayer> {
+    ASSIGN_OR_RETURN(concept_layer::TrainResult r, TrainLayer(data, cfg, SelectLayerRows(data, cfg, y, keep)));
+    return std::move(r.layer);
+  };
+  return concept_layer::HeldOutConcepts(data.train_features, episode_of_row, train_without);
+}
+
+}  // namespace
+
+absl::StatusOr<ConceptOutputs> TrainConceptOutputs(const TaskData& data, const ConceptLayerConfig& cfg) {
+  const auto t0 = Clock::now();
+  ConceptOutputs out;
+  out.config = cfg;
+  const Eigen::MatrixXd y =
+      cfg.target == ConceptTarget::kVlmLabels ? data.train_labels : SimilarityTargets(data.train_similarity);
+  const std::vector<bool> all(static_cast<size_t>(data.num_train_frames()), true);
+  ASSIGN_OR_RETURN(concept_layer::TrainResult r, TrainLayer(data, cfg, SelectLayerRows(data, cfg, y, all)));
+  out.layer = std::move(r.layer);
   out.train_bce = r.final_full.bce;
   out.train_ce = r.final_full.ce;
   ASSIGN_OR_RETURN(out.train_u, out.layer.Logits(data.train_features));
   ASSIGN_OR_RETURN(out.test_u, out.layer.Logits(data.test_features));
-  out.train_c = (1.0 / (1.0 + (-out.train_u.array()).exp())).matrix();
-  out.test_c = (1.0 / (1.0 + (-out.test_u.array()).exp())).matrix();
+  out.train_c = Sigmoid(out.train_u);
+  out.test_c = Sigmoid(out.test_u);
+  if (cfg.held_out_decision_concepts) {
+    ASSIGN_OR_RETURN(out.decision_c, HeldOutConcepts(data, cfg, y));
+  } else {
+    out.decision_c = out.train_c;
+  }
   out.seconds = Since(t0);
   return out;
 }

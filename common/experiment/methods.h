@@ -57,6 +57,11 @@ struct ConceptLayerConfig {
   double weight_decay = 0.0;     // L2 on W (Adam weight_decay)
   double label_smoothing = 0.0;  // targets y (1 - eps) + eps / 2
   bool use_augmented = true;     // train on TaskData's augmented copies too (if any)
+  // Also compute held-out concepts for the decision module (ConceptOutputs::decision_c):
+  // each training episode's frames read by a layer trained on the other episodes
+  // (concept/held_out.h), so the tree or linear head sees the concept layer's errors on
+  // scenes it did not train on. Costs one layer per training episode more.
+  bool held_out_decision_concepts = false;
 };
 
 // A trained concept layer and its outputs on every training frame and test decision frame.
@@ -65,6 +70,9 @@ struct ConceptOutputs {
   concept_layer::ConceptLayer layer;
   Eigen::MatrixXd train_c, train_u;  // N x M: concepts sigmoid(u) and calibrated logits u
   Eigen::MatrixXd test_c, test_u;    // S x M
+  // What the decision module (tree, ConceptSLC's head) trains on: train_c, or the held-out
+  // concepts (N x M) with ConceptLayerConfig::held_out_decision_concepts.
+  Eigen::MatrixXd decision_c;
   double train_bce = 0, train_ce = 0;
   double seconds = 0;
 };

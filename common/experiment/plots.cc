@@ -178,7 +178,8 @@ absl::Status ComplexityPlot(const ExperimentResults& r, const std::string& path)
     for (const DepthPoint* p : dps)
       groups.push_back({absl::StrCat(p->depth), {&p->used_concepts, &p->leaves, &p->path_length}, kBlue});
     const std::vector<std::pair<std::string, std::string>> settings = {
-        {kSettingNoHistory, "noH"}, {kSettingNoSkillLoss, "noSL"}, {kSettingSimilarity, "sim"}, {kSettingRawLayer, "raw"}, {kSettingConditionedLayer, "std"}};
+        {kSettingNoHistory, "noH"}, {kSettingNoSkillLoss, "noSL"}, {kSettingSimilarity, "sim"}, {kSettingRawLayer, "raw"}, {kSettingConditionedLayer, "std"},
+        {kSettingInSampleConcepts, "inS"}};
     for (const auto& [name, shortname] : settings)
       for (const auto& s : r.settings)
         if (s.task == task && s.setting == name)

@@ -137,6 +137,7 @@ std::string ResultsJson(const ExperimentResults& r) {
                                   : json("raw")},
               {"weight_decay", o.weight_decay},
               {"label_smoothing", o.label_smoothing},
+              {"decision_concepts", o.held_out_decision_concepts ? "held-out" : "in-sample"},
               {"main_depth", o.main_depth},
               {"depths", o.depths},
               {"lambdas", o.lambdas},
@@ -390,7 +391,13 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
                                                           : "")
                        : "raw features (the paper's layer)",
                    "; weight decay ", o.weight_decay, "; label smoothing ", o.label_smoothing,
-                   "; augmented copies per training frame ", o.data.augment_copies, "."));
+                   "; augmented copies per training frame ", o.data.augment_copies,
+                   o.held_out_decision_concepts
+                       ? "; the main ConceptTree's trees and ConceptSLC's head train on held-out concept values "
+                         "(each training episode read by a layer trained on the others; the λ sweep and the "
+                         "other ablations on in-sample values)"
+                       : "; decision modules train on the layer's in-sample concept values",
+                   "."));
   add("");
   add("| Task | concepts | skills | steps | training frames (per window) | window drift % | VLM label errors % | "
       "concept-layer input | test episodes | λ | data s | methods s |");
@@ -463,8 +470,8 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   add("| Task | Setting | CR % | UC | leaves | IN | APL |");
   add("|---|---|---|---|---|---|---|");
   for (const auto& t : r.tasks)
-    for (const std::string name : {kSettingFull, kSettingNoHistory, kSettingNoSkillLoss, kSettingSimilarity, kSettingRawLayer,
-                                   kSettingConditionedLayer})
+    for (const std::string name : {kSettingFull, kSettingNoHistory, kSettingInSampleConcepts, kSettingNoSkillLoss,
+                                   kSettingSimilarity, kSettingRawLayer, kSettingConditionedLayer})
       for (const auto& s : r.settings)
         if (s.task == t.id && s.setting == name)
           add(absl::StrCat("| ", t.name, " | ", name, " | ", Pct(MS(s.cr)), " | ", Num(MS(s.used_concepts)), " | ",

@@ -4,6 +4,7 @@
 #include <map>
 
 #include "absl/strings/str_cat.h"
+#include "common/concept/held_out.h"
 #include "common/concept/trainer.h"
 #include "common/model/model_file.h"
 #include "common/tree/history.h"
@@ -50,6 +51,41 @@ absl::StatusOr<tree::TreeModel> FitTreeOnConcepts(const std::vector<std::vector<
                    history ? tree::BuildHistoryRows(episodes, names) : tree::BuildFrameRows(episodes, names));
   return tree::FitDecisionTree(rows, options);
 }
+
+namespace {
+
+using LayerTrainFn = std::function<absl::StatusOr<concept_layer::TrainResult>(
+    const Eigen::MatrixXd&, const Eigen::MatrixXd&, const std::vector<int>&, const concept_layer::TrainOptions&)>;
+
+// Each episode's rows of (h, y, skills) read by a layer trained on the other episodes' rows.
+absl::StatusOr<Eigen::MatrixXd> HeldOutTrainingConcepts(const std::vector<EpisodeData>& episodes,
+                                                        const Eigen::MatrixXd& h, const Eigen::MatrixXd& y,
+                                                        const std::vector<int>& skills,
+                                                        concept_layer::TrainOptions co, const LayerTrainFn& train) {
+  std::vector<int> episode_of_row;
+  episode_of_row.reserve(static_cast<size_t>(h.rows()));
+  for (size_t e = 0; e < episodes.size(); ++e)
+    for (const auto& w : episodes[e].windows) episode_of_row.insert(episode_of_row.end(), w.features.rows(), e);
+  co.on_progress = nullptr;  // the main layer reported its progress; these run silently
+  auto train_without = [&](const std::vector<bool>& keep) -> absl::StatusOr<concept_layer::ConceptLayer> {
+    std::vector<Eigen::Index> rows;
+    for (size_t i = 0; i < keep.size(); ++i)
+      if (keep[i]) rows.push_back(static_cast<Eigen::Index>(i));
+    Eigen::MatrixXd hk(static_cast<Eigen::Index>(rows.size()), h.cols()), yk(hk.rows(), y.cols());
+    std::vector<int> sk;
+    sk.reserve(rows.size());
+    for (size_t k = 0; k < rows.size(); ++k) {
+      hk.row(static_cast<Eigen::Index>(k)) = h.row(rows[k]);
+      yk.row(static_cast<Eigen::Index>(k)) = y.row(rows[k]);
+      sk.push_back(skills[rows[k]]);
+    }
+    ASSIGN_OR_RETURN(concept_layer::TrainResult r, train(hk, yk, sk, co));
+    return std::move(r.layer);
+  };
+  return concept_layer::HeldOutConcepts(h, episode_of_row, train_without);
+}
+
+}  // namespace
 
 absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
                                                const std::vector<std::string>& names, const std::string& task,
@@ -115,13 +151,22 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
     if (options.on_progress) options.on_progress({"concept_layer", 0, options.steps, 0});
     ASSIGN_OR_RETURN(transform, concept_layer::FitFeatureTransform(h, options.input));
   }
-  ASSIGN_OR_RETURN(concept_layer::TrainResult trained,
-                   transform ? concept_layer::TrainWithTransform(*transform, h, y, skills, co)
-                             : concept_layer::Train(h, y, skills, co));
+  auto train = [&](const Eigen::MatrixXd& h_rows, const Eigen::MatrixXd& y_rows, const std::vector<int>& s_rows,
+                   const concept_layer::TrainOptions& o) {
+    return transform ? concept_layer::TrainWithTransform(*transform, h_rows, y_rows, s_rows, o)
+                     : concept_layer::Train(h_rows, y_rows, s_rows, o);
+  };
+  ASSIGN_OR_RETURN(concept_layer::TrainResult trained, train(h, y, skills, co));
   if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
 
   if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
-  ASSIGN_OR_RETURN(Eigen::MatrixXd c, trained.layer.ForwardBatch(h));
+  Eigen::MatrixXd c;
+  if (options.held_out_decision_concepts && episodes.size() >= 2) {
+    ASSIGN_OR_RETURN(c, HeldOutTrainingConcepts(episodes, h, y, skills, co, train));
+    if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
+  } else {
+    ASSIGN_OR_RETURN(c, trained.layer.ForwardBatch(h));
+  }
   std::vector<std::vector<tree::SkillWindow>> concept_eps;
   row = 0;
   for (const auto& ep : episodes) {

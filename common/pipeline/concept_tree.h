@@ -63,6 +63,11 @@ struct TrainOptions {
   concept_layer::FeatureTransformOptions input;
   double weight_decay = 0.0;
   double label_smoothing = 0.0;
+  // The tree trains on held-out concept values: each episode's frames read by a concept layer
+  // trained on the other episodes (concept/held_out.h; one layer per episode more, needs two
+  // episodes or more). false: on the final layer's reading of its own training frames.
+  // Measured, docs/RESULTS.md.
+  bool held_out_decision_concepts = true;
   tree::TreeOptions tree;  // entropy, balanced, depth 7
   uint32_t seed = 0;
   std::function<void(const TrainStage&)> on_progress;
@@ -79,8 +84,9 @@ struct EncoderDescription {
   std::string pooling;
 };
 
-// Trains the concept layer on every frame, computes the learned concepts, builds the tree
-// rows ([c_{t-1}, c_t] Cartesian rows with history) and fits the tree.
+// Trains the concept layer on every frame, computes the concepts the tree trains on (held out
+// per episode by default, TrainOptions::held_out_decision_concepts), builds the tree rows
+// ([c_{t-1}, c_t] Cartesian rows with history) and fits the tree.
 absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
                                                const std::vector<std::string>& concept_names,
                                                const std::string& task, const EncoderDescription& encoder,

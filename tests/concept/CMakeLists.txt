@@ -14,3 +14,7 @@ ct_add_test(NAME dense_kernels_test
   SOURCES dense_kernels_test.cc
   LIBS ct_concept
   LABELS concept unit)
+ct_add_test(NAME concept_held_out_test
+  SOURCES held_out_test.cc
+  LIBS ct_concept
+  LABELS concept unit)

@@ -41,7 +41,8 @@ assert not missing, f"missing rows: {missing}"
 assert j["experiment"]["seeds"] == 2 and j["experiment"]["quick"] is True
 ab = j["ablations"]
 assert {s["setting"] for s in ab["settings"]} == {"full", "w/o history", "w/o skill loss", "w/ similarity target",
-                                                 "w/ standardised inputs + weight decay"}
+                                                 "w/ standardised inputs + weight decay",
+                                                 "tree on in-sample concepts"}
 assert j["experiment"]["test_sim_seeds_from"] == 7, j["experiment"]
 t0 = j["tasks"][0]
 assert 0.0 <= t0["window_drift"] <= 0.2 and 0.0 <= t0["vlm_label_error"] <= 0.2, t0

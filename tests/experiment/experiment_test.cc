@@ -196,16 +196,22 @@ TEST_F(ExperimentData, EvaluateFollowsTheProtocol) {
 }
 
 // ConceptTree here is the product's pipeline: TrainConceptTree on the same frames gives the
-// same concept layer and the same tree.
-TEST_F(ExperimentData, ConceptTreeEqualsThePipeline) {
-  const TaskData& d = data();
+// same concept layer and the same tree, with the tree on held-out concepts (both defaults) and
+// on in-sample ones.
+void ExpectConceptTreeEqualsThePipeline(const TaskData& d, bool held_out) {
   ConceptLayerConfig cfg;
   cfg.lambda = 0.1;
   cfg.steps = 60;
   cfg.seed = 3;
+  cfg.held_out_decision_concepts = held_out;
   auto c = TrainConceptOutputs(d, cfg);
   ASSERT_TRUE(c.ok()) << c.status();
-  auto rows = BuildTreeRows(d, c->train_c, true);
+  if (held_out) {
+    EXPECT_GT((c->decision_c - c->train_c).cwiseAbs().maxCoeff(), 1e-3) << "held-out values are another layer's";
+  } else {
+    EXPECT_EQ(c->decision_c, c->train_c);
+  }
+  auto rows = BuildTreeRows(d, c->decision_c, true);
   ASSERT_TRUE(rows.ok());
   auto run = FitAndEvaluateTree(d, *rows, c->test_c, 7, 3);
   ASSERT_TRUE(run.ok()) << run.status();
@@ -227,6 +233,7 @@ TEST_F(ExperimentData, ConceptTreeEqualsThePipeline) {
   po.steps = 60;
   po.seed = 3;
   po.history = true;
+  po.held_out_decision_concepts = held_out;
   auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
   ASSERT_TRUE(mf.ok()) << mf.status();
   auto policy = pipeline::ConceptTreePolicy::Load(*mf);
@@ -255,6 +262,11 @@ TEST_F(ExperimentData, ConceptTreeEqualsThePipeline) {
   double imp = 0;
   for (double v : run->importance) imp += v;
   EXPECT_LE(imp, 1.0 + 1e-9);
+}
+
+TEST_F(ExperimentData, ConceptTreeEqualsThePipeline) { ExpectConceptTreeEqualsThePipeline(data(), true); }
+TEST_F(ExperimentData, ConceptTreeOnInSampleConceptsEqualsThePipeline) {
+  ExpectConceptTreeEqualsThePipeline(data(), false);
 }
 
 TEST_F(ExperimentData, LinearHeadsAndInterventions) {
@@ -354,7 +366,7 @@ TEST(RunExperiment, TinyEndToEnd) {
   }
   for (const auto& m : MethodNames())
     for (bool h : {false, true}) EXPECT_TRUE(seen.count({m, h})) << m << " " << h;
-  EXPECT_EQ(j["ablations"]["settings"].size(), 5u);
+  EXPECT_EQ(j["ablations"]["settings"].size(), 6u);
   EXPECT_EQ(j["ablations"]["lambda_best_depth"].size(), 2u);
   EXPECT_TRUE(j["interventions"]["total"].contains("fix_rate"));
   ASSERT_EQ(j["diagnostics"]["oracle_perception"].size(), 2u);
