@@ -1,9 +1,13 @@
-// The robot gateway's logic, without gRPC: controller sessions (registration, heartbeats
-// both ways, lost detection), the command table (UUID ids, per-session sequence numbers,
-// one command in flight per robot, states ACCEPTED → EXECUTING → SUCCEEDED / ABORTED /
-// CANCELED, results kept for GetResult), the e-stop latch, and the episode runner
-// (autonomous / evaluation / supervised / record) with pause, step, approve, override and
-// an event stream. docs/ROBOT.md describes the protocol.
+// The robot gateway's logic, without gRPC: a thin façade over its rooms, each in its own
+// file:
+//   SessionTable   controller sessions: registration, heartbeats both ways, lost detection;
+//   CommandLedger  UUID command ids, per-session sequence numbers, states ACCEPTED →
+//                  EXECUTING → SUCCEEDED / ABORTED / CANCELED, results kept for GetResult;
+//   EStopLatch     per-robot and global e-stop latch;
+//   EventLog       the episode events and their watchers;
+//   EpisodeRunner  the episode loop, with one SkillChooser per mode (autonomous /
+//                  evaluation / supervised / record), pause, step, approve and override.
+// GatewayState holds them and the one mutex. docs/ROBOT.md describes the protocol.
 //
 //   GatewayCore core(options, peers);                  // peers: store, ingest, policy calls
 //   // the ControllerSession handler, per stream:
@@ -20,97 +24,26 @@
 // when its skill is outside the task's skill library or the controller's registered
 // skills, or when its decision frame is older than max_frame_age_ms. A final state never
 // changes; later updates are ignored. A controller silent for lost_after_heartbeats
-// intervals (at least min_lost_after_ms) is marked lost: its command is ABORTED and it
-// gets nothing more.
+// intervals (at least min_lost_after_ms, on GatewayOptions::clock) is marked lost: its
+// command is ABORTED and it gets nothing more.
 //
 // Thread-safety: all methods are thread-safe. One mutex guards the tables; peers are
 // called without holding it. ControllerLink methods are called with the mutex held
 // (Send) or not (Close) and must never call back into the core.
 #pragma once
 
-#include <chrono>
-#include <condition_variable>
-#include <deque>
 #include <functional>
-#include <map>
 #include <memory>
-#include <mutex>
-#include <optional>
-#include <set>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "concepttree/v1/common.pb.h"
-#include "concepttree/v1/gateway.pb.h"
-#include "concepttree/v1/ingest.pb.h"
-#include "concepttree/v1/policy.pb.h"
+#include "services/gateway/gateway_options.h"
+#include "services/gateway/gateway_state.h"
 
 namespace concepttree::services {
-
-// The gateway's end of one controller stream (the gRPC reactor, or a fake in tests).
-class ControllerLink {
- public:
-  virtual ~ControllerLink() = default;
-  // Queues a message for the controller without blocking; `urgent` puts it ahead of
-  // queued messages (e-stop). False when the stream is closed.
-  virtual bool Send(const v1::GatewayMessage& message, bool urgent) = 0;
-  // Ends the stream with `status` once queued messages are written. Idempotent.
-  virtual void Close(const absl::Status& status) = 0;
-};
-
-// The services the episode runner calls. Each returns a Status naming the call.
-struct GatewayPeers {
-  // store.GetSkillLibrary.
-  std::function<absl::StatusOr<v1::SkillLibrary>(const std::string& task)> get_skill_library;
-  // store.CreateEpisode (decisions and frames of the episode refer to it).
-  std::function<absl::StatusOr<v1::Episode>(const v1::Episode&)> create_episode;
-  // ingest.GetLatestFrame.
-  std::function<absl::StatusOr<v1::Frame>(const v1::GetLatestFrameRequest&)> latest_frame;
-  // policy.Predict (the policy stores the decision).
-  std::function<absl::StatusOr<v1::Decision>(const v1::PredictRequest&)> predict;
-  // store.PutOverride.
-  std::function<absl::StatusOr<v1::Override>(const v1::Override&)> put_override;
-  // store.PutCommand: every command's outcome (and every refusal to send one). Unset: not
-  // stored (tests of the gateway alone).
-  std::function<absl::StatusOr<v1::CommandResult>(const v1::CommandResult&)> put_command;
-  // store.PutEpisodeReport: the final report when an episode ends. Unset: not stored.
-  std::function<absl::StatusOr<v1::EpisodeReport>(const v1::EpisodeReport&)> put_report;
-};
-
-struct GatewayOptions {
-  // Heartbeat interval the gateway sends and asks controllers for.
-  int heartbeat_ms = 1000;
-  // A session is lost after this many controller heartbeat intervals without a message,
-  // and never before min_lost_after_ms (a loaded host can stall a thread for a while).
-  int lost_after_heartbeats = 3;
-  int min_lost_after_ms = 2000;
-  // Defaults of RunEpisodeRequest fields left at 0.
-  int default_max_frame_age_ms = 2000;
-  int default_command_timeout_ms = 30000;
-  int default_approval_timeout_ms = 60000;
-  // How long to wait for the arm at the observation pose (and for EpisodeReady).
-  int observation_timeout_ms = 15000;
-  // How long to wait for a camera frame newer than the last command's end.
-  int frame_wait_ms = 5000;
-  // How long to wait for that frame to be stored (frame_id set) before deciding anyway.
-  int stored_frame_wait_ms = 1500;
-  // After a cancel (deadline, abort), how long the controller has to confirm.
-  int cancel_grace_ms = 3000;
-  // Bounded memory: results, events and episode reports kept.
-  size_t max_results = 100000;
-  size_t max_events = 20000;
-  size_t max_reports = 1000;
-  // One structured log line (JSON fields without braces); may be empty.
-  std::function<void(const std::string& json_fields)> log;
-};
-
-// "move(mango, fridge)" -> {"mango", "fridge"}; "" for a name without arguments.
-std::vector<std::string> SkillArguments(const std::string& skill);
-bool IsFinalState(v1::CommandState state);
-std::string ModeName(v1::EpisodeMode mode);
 
 class GatewayCore {
  public:
@@ -154,6 +87,8 @@ class GatewayCore {
   absl::StatusOr<v1::EpisodeReport> RunEpisode(const v1::RunEpisodeRequest& request,
                                                const std::function<bool()>& client_gone);
   absl::StatusOr<v1::EpisodeReport> GetEpisodeReport(const std::string& episode_id) const;
+  // Where the episode's runner is (paused between steps, awaiting a verdict ...).
+  absl::StatusOr<RunnerPhase> EpisodePhase(const std::string& episode_id) const;
   // A paused episode runs one step; a supervised one awaiting approval is approved. Waits
   // for that step's outcome.
   absl::StatusOr<v1::StepOutcome> Step(const std::string& episode_id, const std::function<bool()>& client_gone);
@@ -170,60 +105,17 @@ class GatewayCore {
                      const std::function<bool()>& client_gone);
 
  private:
-  using Clock = std::chrono::steady_clock;
-  struct Robot;
-  struct Command;
-  struct Episode;
-
+  // Heartbeats to every controller, and lost detection.
   void Ticker();
-  void Log(const std::string& fields) const;
-  // All *Locked methods need mu_ held.
-  Robot* FindRobotLocked(const std::string& robot_id);
-  bool EStoppedLocked(const Robot& robot) const;
-  void FinalizeLocked(Command* c, v1::CommandState state, const std::string& reason);
-  void LoseSessionLocked(Robot* robot, const std::string& why, std::vector<std::shared_ptr<ControllerLink>>* to_close);
-  void EmitLocked(v1::EpisodeEvent event);
-  v1::EpisodeEvent EventFor(const Episode& e, const std::string& kind, int step, const std::string& detail) const;
-  // Why the episode must stop now ("" = go on).
-  std::string StopReasonLocked(const Episode& e, const std::function<bool()>& client_gone) const;
-  Command* InsertCommandLocked(std::unique_ptr<Command> c);
-  int64_t LostAfterMs(const Robot& robot) const;
+  void ApplyUpdateLocked(RobotSession* robot, const std::string& session_id, const v1::CommandUpdate& update,
+                         absl::Status* error);
+  // The running episode `episode_id`, or NOT_FOUND / FAILED_PRECONDITION (ended). mu held.
+  absl::StatusOr<std::shared_ptr<Episode>> RunningLocked(const std::string& episode_id) const;
+  // Gives the pending supervised decision its verdict and emits the event. mu held.
+  void VerdictLocked(Episode* e, const std::string& skill, bool overridden, const std::string& note,
+                     const std::string& kind, const std::string& detail);
 
-  // Runner pieces (called without mu_ held unless named *Locked).
-  absl::StatusOr<v1::EpisodeReady> BeginOnController(Episode* e, const std::function<bool()>& client_gone);
-  absl::Status WaitObservationPose(Episode* e, const std::function<bool()>& client_gone);
-  absl::StatusOr<v1::Frame> FetchFrame(Episode* e, const std::function<bool()>& client_gone);
-  int64_t LatestSequence(const Episode& e);
-  // Sends one command and waits for its final state.
-  v1::CommandResult Execute(Episode* e, const std::string& skill, const std::string& decision_id, int step,
-                            const std::function<bool()>& client_gone);
-  // Supervised mode: waits for Approve / Override. Returns the skill to execute.
-  absl::StatusOr<std::string> AwaitVerdict(Episode* e, v1::StepOutcome* outcome,
-                                           const std::function<bool()>& client_gone);
-  void EndEpisode(Episode* e, const std::string& reason);
-  // Persists a command's final state through peers_.put_command (a few tries; a failure is
-  // logged and counted as an episode event, the robot is never held up by bookkeeping).
-  void StoreCommand(Episode* e, const v1::CommandResult& c);
-  // Persists the final report (same tries and failure handling as StoreCommand).
-  void StoreReport(Episode* e);
-  absl::Status RunSteps(Episode* e, const std::function<bool()>& client_gone, std::string* end_reason);
-
-  const GatewayOptions options_;
-  const GatewayPeers peers_;
-
-  mutable std::mutex mu_;
-  std::condition_variable cv_;  // any change: commands, robots, episodes, events
-  bool shutdown_ = false;
-  std::map<std::string, std::unique_ptr<Robot>> robots_;          // by robot id
-  std::map<std::string, std::string> session_robot_;              // session id -> robot id
-  std::map<std::string, std::unique_ptr<Command>> commands_;      // by command id
-  std::deque<std::string> command_order_;                         // for eviction of old results
-  std::map<std::string, std::shared_ptr<Episode>> episodes_;      // by episode id
-  std::deque<std::string> episode_order_;
-  std::deque<v1::EpisodeEvent> events_;
-  int64_t next_event_ = 1;
-  bool global_estop_ = false;
-  std::string global_estop_reason_;
+  mutable GatewayState state_;
   std::thread ticker_;
 };
 

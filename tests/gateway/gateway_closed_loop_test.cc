@@ -42,6 +42,16 @@ using services::SetDeadline;
 constexpr char kTask[] = "heat-bread";
 constexpr uint64_t kSeed = 11;
 constexpr char kRobot[] = "panda-sim";
+
+// Every event the gateway still keeps, not "from now on" (what after_sequence = 0 means
+// when no episode is named): a watcher whose stream comes up after the episode started
+// still sees all of it, so no test has to wait for the stream first. Events of other
+// episodes are skipped by episode id.
+v1::WatchEpisodeRequest WatchEverythingKept() {
+  v1::WatchEpisodeRequest r;
+  r.set_after_sequence(1);
+  return r;
+}
 const simctl::WireFormat kWire{simctl::FrameEncoding::kRaw, 90};
 
 // ---- processes ----
@@ -500,7 +510,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
   std::vector<std::string> operator_errors;
   std::string override_id;
   std::thread op([&] {
-    auto reader = gateway_->WatchEpisode(&watch_ctx, v1::WatchEpisodeRequest());
+    auto reader = gateway_->WatchEpisode(&watch_ctx, WatchEverythingKept());
     v1::EpisodeEvent ev;
     while (reader->Read(&ev)) {
       if (ev.episode_id() != "supervised-1") continue;
@@ -533,8 +543,6 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
     }
     done = true;
   });
-  // Give the watcher its stream before the episode starts.
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const v1::EpisodeReport rep = Run(req);
   watch_ctx.TryCancel();
   op.join();
@@ -572,7 +580,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
   std::vector<std::string> outputs;
   std::vector<int> codes;
   std::thread op([&] {
-    auto reader = gateway_->WatchEpisode(&watch_ctx, v1::WatchEpisodeRequest());
+    auto reader = gateway_->WatchEpisode(&watch_ctx, WatchEverythingKept());
     v1::EpisodeEvent ev;
     while (reader->Read(&ev)) {
       if (ev.episode_id() != "supervised-cli") continue;
@@ -590,7 +598,6 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
       }
     }
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const v1::EpisodeReport rep = Run(req);
   watch_ctx.TryCancel();
   op.join();

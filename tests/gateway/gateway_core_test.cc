@@ -180,12 +180,21 @@ GatewayOptions FastOptions() {
   GatewayOptions o;
   o.heartbeat_ms = 20;
   o.lost_after_heartbeats = 5;
-  o.min_lost_after_ms = 0;
+  // Not 100 ms: on a loaded host the fake controller's thread can stall that long, and
+  // a lost session would end the episode under test. Lost detection itself is tested
+  // (ASilentControllerIsMarkedLost waits 3 s; gateway_rooms_test uses an injected clock).
+  o.min_lost_after_ms = 1000;
   o.observation_timeout_ms = 2000;
   o.frame_wait_ms = 500;
   o.stored_frame_wait_ms = 50;
   o.cancel_grace_ms = 200;
   return o;
+}
+
+// Where the runner of `episode_id` is; kEnded for an unknown episode.
+RunnerPhase PhaseOf(const GatewayCore& core, const std::string& episode_id) {
+  auto p = core.EpisodePhase(episode_id);
+  return p.ok() ? *p : RunnerPhase::kEnded;
 }
 
 const std::vector<std::string> kSkills = {"open(box)", "move(ball, box)", "close(box)"};
@@ -414,7 +423,8 @@ TEST(GatewayCore, SupervisedWaitsForApprovalAndStoresTheOverride) {
   ap.set_decision_id("wrong");
   ASSERT_TRUE(WaitFor([&] { return peers.Predictions() == 1; }));
   EXPECT_EQ(core.Approve(ap).status().code(), absl::StatusCode::kFailedPrecondition);
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "sup-1") == RunnerPhase::kAwaitingVerdict; }))
+      << "the runner blocks on the operator's verdict";
   EXPECT_TRUE(ctl.link()->Commands().empty());
   ap.set_decision_id("d-1");
   ap.set_operator_id("alice");
@@ -478,7 +488,13 @@ TEST(GatewayCore, EStopPreemptsAndLatchesUntilReset) {
   auto again = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
   EXPECT_EQ(again.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(again.status().message()), HasSubstr("latched"));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  {
+    const auto robots = core.ListRobots();
+    ASSERT_EQ(robots.size(), 1u);
+    EXPECT_TRUE(robots[0].estopped());
+    EXPECT_TRUE(robots[0].episode_id().empty()) << "the refused episode never started";
+    EXPECT_TRUE(robots[0].command_id().empty()) << "nothing in flight";
+  }
   EXPECT_EQ(ctl.link()->Commands().size(), 1u);
 
   // A global e-stop cannot be reset per robot.
@@ -552,13 +568,14 @@ TEST(GatewayCore, PauseStepResume) {
   std::thread runner([&] { report = core.RunEpisode(req, nullptr); });
   ASSERT_TRUE(WaitFor([&] { return ctl.link()->Commands().size() == 1; }));
   ASSERT_TRUE(core.Pause("p-1").ok());
-  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "p-1") == RunnerPhase::kPaused; }))
+      << "the runner stops at the pause gate after the current command";
   EXPECT_EQ(ctl.link()->Commands().size(), 1u) << "paused after the current command";
   auto st = core.Step("p-1", nullptr);
   ASSERT_TRUE(st.ok()) << st.status();
   EXPECT_EQ(st->step(), 1);
   EXPECT_EQ(st->command_state(), v1::COMMAND_STATE_SUCCEEDED);
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "p-1") == RunnerPhase::kPaused; }));
   EXPECT_EQ(ctl.link()->Commands().size(), 2u) << "one step, then paused again";
   ASSERT_TRUE(core.Resume("p-1").ok());
   runner.join();

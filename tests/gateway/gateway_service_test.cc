@@ -263,7 +263,17 @@ TEST_F(GatewayService, EStopLatchesUntilReset) {
     EXPECT_EQ(run_status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
     EXPECT_THAT(run_status.error_message(), HasSubstr("latched"));
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  {
+    // The refusals leave nothing behind: no episode, nothing in flight, still latched.
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 2000);
+    v1::ListRobotsResponse r;
+    ASSERT_TRUE(stub_->ListRobots(&ctx, {}, &r).ok());
+    ASSERT_EQ(r.robots_size(), 1);
+    EXPECT_TRUE(r.robots(0).estopped());
+    EXPECT_TRUE(r.robots(0).episode_id().empty());
+    EXPECT_TRUE(r.robots(0).command_id().empty());
+  }
   EXPECT_EQ(robot.executed(), 1);
 
   {
