@@ -107,7 +107,12 @@ class SeedRunner {
   // the training frames.
   absl::StatusOr<std::map<int, TreeRun>> Trees(const ConceptOutputs& c, bool history, const std::vector<int>& depths,
                                               const std::string& what, bool in_sample = false) {
-    ASSIGN_OR_RETURN(TreeRows rows, BuildTreeRows(d_, in_sample ? c.train_c : c.decision_c, history));
+    const Eigen::MatrixXd* reading = in_sample ? &c.train_c : &c.decision_c;
+    if (!in_sample && c.config.held_out_decision_concepts && o_.choose_decision_concepts) {
+      ASSIGN_OR_RETURN(const bool held_out, ChooseHeldOut(c, history));
+      if (!held_out) reading = &c.train_c;
+    }
+    ASSIGN_OR_RETURN(TreeRows rows, BuildTreeRows(d_, *reading, history));
     std::map<int, TreeRun> out;
     for (int depth : depths) {
       bar_->SetLabel(absl::StrCat(label_, ": ", what, " depth ", depth));
@@ -117,6 +122,24 @@ class SeedRunner {
     }
     return out;
   }
+
+  // pipeline::ChooseDecisionConcepts at the main depth for the layer's two readings, once per
+  // history setting; the choice is counted in held_out_chosen().
+  absl::StatusOr<bool> ChooseHeldOut(const ConceptOutputs& c, bool history) {
+    auto it = choices_.find(history);
+    if (it != choices_.end()) return it->second;
+    ASSIGN_OR_RETURN(std::vector<tree::Episode> in, ConceptEpisodes(d_, c.train_c));
+    ASSIGN_OR_RETURN(std::vector<tree::Episode> out, ConceptEpisodes(d_, c.decision_c));
+    tree::TreeOptions opt;
+    opt.max_depth = o_.main_depth;
+    opt.random_state = seed_;
+    ASSIGN_OR_RETURN(pipeline::DecisionConceptsChoice ch,
+                     pipeline::ChooseDecisionConcepts(in, out, d_.task->concepts, history, opt));
+    choices_[history] = ch.held_out;
+    return ch.held_out;
+  }
+  // Per history setting, whether the main trees train on held-out concepts (empty before).
+  const std::map<bool, bool>& choices() const { return choices_; }
 
   absl::StatusOr<LinearRun> Linear(const Eigen::MatrixXd& train_x, const Eigen::MatrixXd& test_x, bool history,
                                    LinearConfig cfg, const std::string& what) {
@@ -139,6 +162,7 @@ class SeedRunner {
   ProgressBar* bar_;
   std::string label_;
   std::map<std::pair<int, double>, ConceptOutputs> cache_;
+  std::map<bool, bool> choices_;
 };
 
 }  // namespace
@@ -343,6 +367,10 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
         MethodResult& r = method(kConceptTree, history);
         Put(r.cr, s, t.eval.cr);
         Put(r.step_accuracy, s, t.eval.step_accuracy);
+        if (o.held_out_decision_concepts) {
+          const auto ch = run.choices().find(history);
+          Put(r.held_out_concepts, s, ch == run.choices().end() || ch->second ? 1.0 : 0.0);
+        }
         put_setting(history ? kSettingFull : kSettingNoHistory, t);
 
         InterpretabilityResult& ir = FindOrAdd(

@@ -87,6 +87,10 @@ struct ExperimentOptions {
   // false: on the layer's own reading of its training frames. The λ sweep and the other
   // ablations train on in-sample values; kSettingInSampleConcepts is the main layer in sample.
   bool held_out_decision_concepts = true;
+  // With held_out_decision_concepts: the main trees take the reading that
+  // pipeline::ChooseDecisionConcepts picks on the training episodes (leave one episode out),
+  // per seed and history setting, instead of always the held-out one.
+  bool choose_decision_concepts = true;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
   std::vector<double> lambdas = {0.0, 0.05, 0.1, 0.2, 0.5, 1.0};
@@ -135,6 +139,7 @@ struct MethodResult {
   bool history = false;
   PerSeed cr, step_accuracy;
   PerSeed lambda, nonzero_weights;  // linear heads: the selected λ and NZW per seed
+  PerSeed held_out_concepts;        // ConceptTree: 1 where its tree trained on held-out concepts
 };
 
 struct DepthPoint {

@@ -190,7 +190,7 @@ Eigen::MatrixXd TestInputs(const TaskData& data, const Eigen::MatrixXd& x, bool 
   return in;
 }
 
-absl::StatusOr<TreeRows> BuildTreeRows(const TaskData& data, const Eigen::MatrixXd& c, bool history) {
+absl::StatusOr<std::vector<tree::Episode>> ConceptEpisodes(const TaskData& data, const Eigen::MatrixXd& c) {
   if (c.rows() != data.num_train_frames() || c.cols() != data.num_concepts())
     return absl::InvalidArgumentError(absl::StrCat("concepts are ", c.rows(), " x ", c.cols(), ", expected ",
                                                    data.num_train_frames(), " x ", data.num_concepts()));
@@ -205,6 +205,11 @@ absl::StatusOr<TreeRows> BuildTreeRows(const TaskData& data, const Eigen::Matrix
     }
     eps.push_back(std::move(e));
   }
+  return eps;
+}
+
+absl::StatusOr<TreeRows> BuildTreeRows(const TaskData& data, const Eigen::MatrixXd& c, bool history) {
+  ASSIGN_OR_RETURN(std::vector<tree::Episode> eps, ConceptEpisodes(data, c));
   TreeRows r;
   r.history = history;
   const std::vector<std::string>& names = data.task->concepts;

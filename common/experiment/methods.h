@@ -123,6 +123,8 @@ struct TreeRows {
   bool history = false;
 };
 absl::StatusOr<TreeRows> BuildTreeRows(const TaskData& data, const Eigen::MatrixXd& train_concepts, bool history);
+// The training episodes' windows with their frames' concept rows of `train_concepts`.
+absl::StatusOr<std::vector<tree::Episode>> ConceptEpisodes(const TaskData& data, const Eigen::MatrixXd& train_concepts);
 
 struct TreeRun {
   tree::TreeModel model;

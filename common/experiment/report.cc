@@ -137,7 +137,9 @@ std::string ResultsJson(const ExperimentResults& r) {
                                   : json("raw")},
               {"weight_decay", o.weight_decay},
               {"label_smoothing", o.label_smoothing},
-              {"decision_concepts", o.held_out_decision_concepts ? "held-out" : "in-sample"},
+              {"decision_concepts", !o.held_out_decision_concepts ? "in-sample"
+                                    : o.choose_decision_concepts ? "choose"
+                                                                 : "held-out"},
               {"main_depth", o.main_depth},
               {"depths", o.depths},
               {"lambdas", o.lambdas},
@@ -190,6 +192,7 @@ std::string ResultsJson(const ExperimentResults& r) {
                 {"step_accuracy", sa ? json(sa->mean) : json(nullptr)},
                 {"step_accuracy_std", sa ? json(sa->std) : json(nullptr)},
                 {"cr_per_seed", SeedsJson(m.cr)}};
+    if (!m.held_out_concepts.empty()) row["tree_on_held_out_concepts_per_seed"] = SeedsJson(m.held_out_concepts);
     if (!m.lambda.empty()) {
       row["linear_lambda_per_seed"] = SeedsJson(m.lambda);
       row["linear_nonzero_weights_per_seed"] = SeedsJson(m.nonzero_weights);
@@ -392,11 +395,16 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
                        : "raw features (the paper's layer)",
                    "; weight decay ", o.weight_decay, "; label smoothing ", o.label_smoothing,
                    "; augmented copies per training frame ", o.data.augment_copies,
-                   o.held_out_decision_concepts
-                       ? "; the main ConceptTree's trees and ConceptSLC's head train on held-out concept values "
+                   !o.held_out_decision_concepts
+                       ? "; decision modules train on the layer's in-sample concept values"
+                   : o.choose_decision_concepts
+                       ? "; the main ConceptTree's trees train on held-out concept values (each training episode "
+                         "read by a layer trained on the others) or on in-sample ones, whichever decides left-out "
+                         "training episodes better (per seed; counted in results.json), ConceptSLC's head on the "
+                         "held-out ones; the λ sweep and the other ablations on in-sample values"
+                       : "; the main ConceptTree's trees and ConceptSLC's head train on held-out concept values "
                          "(each training episode read by a layer trained on the others; the λ sweep and the "
-                         "other ablations on in-sample values)"
-                       : "; decision modules train on the layer's in-sample concept values",
+                         "other ablations on in-sample values)",
                    "."));
   add("");
   add("| Task | concepts | skills | steps | training frames (per window) | window drift % | VLM label errors % | "

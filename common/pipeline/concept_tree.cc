@@ -85,7 +85,65 @@ absl::StatusOr<Eigen::MatrixXd> HeldOutTrainingConcepts(const std::vector<Episod
   return concept_layer::HeldOutConcepts(h, episode_of_row, train_without);
 }
 
+// The episodes' windows with their frames' concept rows of c (rows in episode, window order).
+std::vector<std::vector<tree::SkillWindow>> ConceptEpisodes(const std::vector<EpisodeData>& episodes,
+                                                            const Eigen::MatrixXd& c) {
+  std::vector<std::vector<tree::SkillWindow>> out;
+  Eigen::Index row = 0;
+  for (const auto& ep : episodes) {
+    std::vector<tree::SkillWindow> wins;
+    for (const auto& w : ep.windows) {
+      tree::SkillWindow sw;
+      sw.skill = w.skill;
+      for (Eigen::Index i = 0; i < w.features.rows(); ++i, ++row) {
+        std::vector<double> v(static_cast<size_t>(c.cols()));
+        for (Eigen::Index k = 0; k < c.cols(); ++k) v[k] = c(row, k);
+        sw.frames.push_back(std::move(v));
+      }
+      wins.push_back(std::move(sw));
+    }
+    out.push_back(std::move(wins));
+  }
+  return out;
+}
+
 }  // namespace
+
+absl::StatusOr<DecisionConceptsChoice> ChooseDecisionConcepts(
+    const std::vector<std::vector<tree::SkillWindow>>& in_sample,
+    const std::vector<std::vector<tree::SkillWindow>>& held_out, const std::vector<std::string>& names, bool history,
+    const tree::TreeOptions& options) {
+  if (in_sample.size() != held_out.size() || in_sample.size() < 2)
+    return absl::InvalidArgumentError(absl::StrCat("choosing decision concepts needs two readings of the same ",
+                                                   "episodes, at least two: got ", in_sample.size(), " and ",
+                                                   held_out.size()));
+  int right_in = 0, right_out = 0, decisions = 0;
+  for (size_t e = 0; e < held_out.size(); ++e) {
+    std::vector<std::vector<tree::SkillWindow>> fit_in, fit_out;
+    for (size_t o = 0; o < held_out.size(); ++o)
+      if (o != e) fit_in.push_back(in_sample[o]), fit_out.push_back(held_out[o]);
+    ASSIGN_OR_RETURN(tree::TreeModel t_in, FitTreeOnConcepts(fit_in, names, history, options));
+    ASSIGN_OR_RETURN(tree::TreeModel t_out, FitTreeOnConcepts(fit_out, names, history, options));
+    const auto& wins = held_out[e];
+    for (size_t t = 0; t < wins.size(); ++t) {
+      if (wins[t].frames.empty() || (t > 0 && wins[t - 1].frames.empty()))
+        return absl::InvalidArgumentError(absl::StrCat("episode ", e, " window ", t, " has no frames"));
+      std::vector<double> input = wins[t].frames[0];
+      if (history) {
+        input = wins[t == 0 ? 0 : t - 1].frames[0];
+        input.insert(input.end(), wins[t].frames[0].begin(), wins[t].frames[0].end());
+      }
+      ++decisions;
+      right_in += t_in.classes[t_in.Predict(input)] == wins[t].skill;
+      right_out += t_out.classes[t_out.Predict(input)] == wins[t].skill;
+    }
+  }
+  DecisionConceptsChoice c;
+  c.in_sample_accuracy = static_cast<double>(right_in) / std::max(1, decisions);
+  c.held_out_accuracy = static_cast<double>(right_out) / std::max(1, decisions);
+  c.held_out = right_out > right_in;
+  return c;
+}
 
 absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
                                                const std::vector<std::string>& names, const std::string& task,
@@ -160,33 +218,23 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
 
   if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
-  Eigen::MatrixXd c;
-  if (options.held_out_decision_concepts && episodes.size() >= 2) {
-    ASSIGN_OR_RETURN(c, HeldOutTrainingConcepts(episodes, h, y, skills, co, train));
-    if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
-  } else {
-    ASSIGN_OR_RETURN(c, trained.layer.ForwardBatch(h));
-  }
-  std::vector<std::vector<tree::SkillWindow>> concept_eps;
-  row = 0;
-  for (const auto& ep : episodes) {
-    std::vector<tree::SkillWindow> wins;
-    for (const auto& w : ep.windows) {
-      tree::SkillWindow sw;
-      sw.skill = w.skill;
-      for (int64_t i = 0; i < w.features.rows(); ++i) {
-        std::vector<double> v(m);
-        for (int k = 0; k < m; ++k) v[k] = c(row + i, k);
-        sw.frames.push_back(std::move(v));
-      }
-      row += w.features.rows();
-      wins.push_back(std::move(sw));
-    }
-    concept_eps.push_back(std::move(wins));
-  }
-  if (options.on_progress) options.on_progress({"tree", 0, 1, 0});
+  ASSIGN_OR_RETURN(const Eigen::MatrixXd c_in, trained.layer.ForwardBatch(h));
+  std::vector<std::vector<tree::SkillWindow>> concept_eps = ConceptEpisodes(episodes, c_in);
   tree::TreeOptions to = options.tree;
   to.random_state = options.seed;
+  std::optional<DecisionConceptsChoice> choice;
+  if (options.held_out_decision_concepts && episodes.size() >= 2) {
+    ASSIGN_OR_RETURN(const Eigen::MatrixXd c_out, HeldOutTrainingConcepts(episodes, h, y, skills, co, train));
+    if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
+    std::vector<std::vector<tree::SkillWindow>> held_eps = ConceptEpisodes(episodes, c_out);
+    if (options.choose_decision_concepts) {
+      ASSIGN_OR_RETURN(choice, ChooseDecisionConcepts(concept_eps, held_eps, names, options.history, to));
+      if (choice->held_out) concept_eps = std::move(held_eps);
+    } else {
+      concept_eps = std::move(held_eps);
+    }
+  }
+  if (options.on_progress) options.on_progress({"tree", 0, 1, 0});
   ASSIGN_OR_RETURN(tree::TreeModel t, FitTreeOnConcepts(concept_eps, names, options.history, to));
   if (options.on_progress) options.on_progress({"tree", 1, 1, 0});
 
@@ -225,6 +273,11 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   tr->set_writer("concepttree 0.1.0");
   (*tr->mutable_metrics())["train_bce"] = trained.final_full.bce;
   (*tr->mutable_metrics())["train_ce"] = trained.final_full.ce;
+  if (choice) {
+    (*tr->mutable_metrics())["decision_concepts_held_out"] = choice->held_out ? 1 : 0;
+    (*tr->mutable_metrics())["loo_step_accuracy_in_sample"] = choice->in_sample_accuracy;
+    (*tr->mutable_metrics())["loo_step_accuracy_held_out"] = choice->held_out_accuracy;
+  }
   RETURN_IF_ERROR(model::ValidateModelFile(mf));
   return mf;
 }

@@ -63,11 +63,14 @@ struct TrainOptions {
   concept_layer::FeatureTransformOptions input;
   double weight_decay = 0.0;
   double label_smoothing = 0.0;
-  // The tree trains on held-out concept values: each episode's frames read by a concept layer
-  // trained on the other episodes (concept/held_out.h; one layer per episode more, needs two
-  // episodes or more). false: on the final layer's reading of its own training frames.
-  // Measured, docs/RESULTS.md.
+  // The tree may train on held-out concept values: each episode's frames read by a concept
+  // layer trained on the other episodes (concept/held_out.h; one layer per episode more, needs
+  // two episodes or more). false: always on the final layer's reading of its own training
+  // frames. Measured, docs/RESULTS.md.
   bool held_out_decision_concepts = true;
+  // With held_out_decision_concepts: pick held-out or in-sample by ChooseDecisionConcepts
+  // instead of always held-out.
+  bool choose_decision_concepts = true;
   tree::TreeOptions tree;  // entropy, balanced, depth 7
   uint32_t seed = 0;
   std::function<void(const TrainStage&)> on_progress;
@@ -96,6 +99,22 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
 absl::StatusOr<tree::TreeModel> FitTreeOnConcepts(const std::vector<std::vector<tree::SkillWindow>>& episodes,
                                                   const std::vector<std::string>& concept_names, bool history,
                                                   const tree::TreeOptions& options);
+
+// Which reading of the training frames the tree should train on, chosen on the training data
+// alone: for every episode e, a tree fitted on the other episodes' in-sample readings and one
+// fitted on their held-out readings each decide e's decision frames (the first frame of each
+// window, read by the layer trained without e); the held-out reading wins when its trees get
+// more of those decisions right (ties: in-sample). Returns whether held-out wins, and the two
+// accuracies. Needs at least two episodes of equal shapes in both readings.
+struct DecisionConceptsChoice {
+  bool held_out = false;
+  double in_sample_accuracy = 0;
+  double held_out_accuracy = 0;
+};
+absl::StatusOr<DecisionConceptsChoice> ChooseDecisionConcepts(
+    const std::vector<std::vector<tree::SkillWindow>>& in_sample,
+    const std::vector<std::vector<tree::SkillWindow>>& held_out, const std::vector<std::string>& concept_names,
+    bool history, const tree::TreeOptions& options);
 
 // The concept layer's weight decay measured best per encoder kind (docs/RESULTS.md): 0.1 for
 // ONNX CNN features (their 10^4-d pyramid otherwise memorises the VLM's label noise), 0 for

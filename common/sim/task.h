@@ -42,6 +42,7 @@ struct TaskSpec {
   std::vector<std::string> expert_sequence;  // the expert execution sequence
   std::vector<std::string> concepts;         // the finalized concept set, paper order
   double skill_loss_weight = 0.1;            // λ of BCE + λ·CE (paper: 0.5 for Coffee)
+  int max_depth = 7;                         // the tree's maximum depth (paper: 7 for every task)
   int eval_episodes = 10;                    // robot evaluation episodes in the paper
   int training_frames = 0;                   // 5 episodes x steps x 50 (paper App. H)
 

@@ -14,6 +14,8 @@ v1::SkillLibrary SkillLibraryProto(const TaskSpec& task) {
     }
   }
   for (const std::string& name : task.expert_sequence) lib.add_expert_sequence(name);
+  lib.mutable_training_defaults()->set_skill_loss_weight(task.skill_loss_weight);
+  lib.mutable_training_defaults()->set_max_depth(task.max_depth);
   return lib;
 }
 

@@ -52,11 +52,13 @@ void TrainerEngine::Stop() {
 absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequest& in) {
   if (in.task().empty()) return absl::InvalidArgumentError("task is required");
   v1::StartTrainingRequest req = in;
-  if (req.skill_loss_weight() < 0) return absl::InvalidArgumentError("skill_loss_weight must be >= 0");
-  if (req.skill_loss_weight() == 0 && in.skill_loss_weight() == 0)
-    req.set_skill_loss_weight(req.task() == "coffee" ? 0.5 : 0.1);  // the paper's lambda per task
-  if (req.max_depth() < 0) return absl::InvalidArgumentError("max_depth must be >= 0");
-  if (req.max_depth() == 0) req.set_max_depth(7);
+  // Unset λ and depth come from the task's skill library when the job runs (ResolveTaskDefaults).
+  if (req.has_skill_loss_weight() && !(req.skill_loss_weight() >= 0 && std::isfinite(req.skill_loss_weight())))
+    return absl::InvalidArgumentError(
+        absl::StrCat("skill_loss_weight must be a finite number >= 0, got ", req.skill_loss_weight()));
+  if (req.has_max_depth() && req.max_depth() < 1)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "max_depth must be >= 1, got ", req.max_depth(), " (leave it unset for the task's default)"));
   if (req.encoder().empty()) req.set_encoder("classic");
   if (req.encoder() != "classic" && req.encoder() != "onnx")
     return absl::InvalidArgumentError(absl::StrCat("unknown encoder '", req.encoder(), "' (classic or onnx)"));
@@ -181,8 +183,22 @@ void TrainerEngine::Worker() {
   }
 }
 
+absl::StatusOr<v1::StartTrainingRequest> TrainerEngine::ResolveTaskDefaults(v1::StartTrainingRequest req) const {
+  if (req.has_skill_loss_weight() && req.has_max_depth()) return req;
+  v1::TrainingDefaults defaults;
+  absl::StatusOr<v1::SkillLibrary> lib = backend_.get_skill_library(req.task());
+  if (lib.ok()) {
+    defaults = lib->training_defaults();
+  } else if (lib.status().code() != absl::StatusCode::kNotFound) {
+    return lib.status();
+  }
+  if (!req.has_skill_loss_weight())
+    req.set_skill_loss_weight(defaults.has_skill_loss_weight() ? defaults.skill_loss_weight() : 0.1);
+  if (!req.has_max_depth()) req.set_max_depth(defaults.has_max_depth() ? defaults.max_depth() : 7);
+  return req;
+}
+
 absl::Status TrainerEngine::Run(Job* job) {
-  const v1::StartTrainingRequest req = job->state.request();
   auto check_cancel = [&]() -> absl::Status {
     return job->cancel ? absl::CancelledError("training job canceled") : absl::OkStatus();
   };
@@ -195,7 +211,10 @@ absl::Status TrainerEngine::Run(Job* job) {
     });
   };
 
-  // Loading: episodes, concept set, frames and labels.
+  // Loading: the task's training defaults, episodes, concept set, frames and labels.
+  ASSIGN_OR_RETURN(const v1::StartTrainingRequest resolved, ResolveTaskDefaults(job->state.request()));
+  const v1::StartTrainingRequest& req = resolved;
+  Update(job, [&](v1::TrainingJob* s) { *s->mutable_request() = resolved; });
   ASSIGN_OR_RETURN(v1::ConceptSet cs, backend_.get_concept_set(req.task()));
   std::vector<std::string> names;
   for (const auto& c : cs.concepts()) names.push_back(c.name());
@@ -342,6 +361,8 @@ absl::Status TrainerEngine::Run(Job* job) {
   opt.label_smoothing = req.label_smoothing();
   opt.history = req.history();
   opt.tree.max_depth = req.max_depth();
+  opt.held_out_decision_concepts = req.decision_concepts() != v1::DECISION_CONCEPTS_IN_SAMPLE;
+  opt.choose_decision_concepts = req.decision_concepts() != v1::DECISION_CONCEPTS_HELD_OUT;
   opt.seed = req.seed();
   opt.cancel = &job->cancel;
   opt.on_progress = [&](const pipeline::TrainStage& ts) {

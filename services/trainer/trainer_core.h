@@ -35,6 +35,8 @@ struct TrainerBackend {
   std::function<absl::StatusOr<std::vector<v1::Label>>(const std::string& episode_id, const std::string& annotator)>
       list_labels;
   std::function<absl::StatusOr<v1::ConceptSet>(const std::string& task)> get_concept_set;
+  // The task's skill library (its training_defaults); NOT_FOUND when the task has none.
+  std::function<absl::StatusOr<v1::SkillLibrary>(const std::string& task)> get_skill_library;
   std::function<absl::StatusOr<v1::GetFeaturesResponse>(const v1::GetFeaturesRequest&)> get_features;
   std::function<absl::Status(const v1::PutFeaturesRequest&)> put_features;
   std::function<absl::StatusOr<v1::ModelInfo>(const v1::PutModelRequest&)> put_model;
@@ -68,6 +70,9 @@ class TrainerEngine {
   };
   void Worker();
   absl::Status Run(Job* job);
+  // The request with an unset skill_loss_weight / max_depth taken from the task's skill
+  // library (training_defaults), else 0.1 / 7.
+  absl::StatusOr<v1::StartTrainingRequest> ResolveTaskDefaults(v1::StartTrainingRequest req) const;
   void Update(Job* job, const std::function<void(v1::TrainingJob*)>& fn);
 
   TrainerBackend backend_;

@@ -59,6 +59,13 @@ TrainerBackend MakeGrpcTrainerBackend(std::shared_ptr<v1::StoreService::StubInte
         "store.GetConceptSet", dl,
         [&](grpc::ClientContext* c, v1::ConceptSet* out) { return store->GetConceptSet(c, req, out); });
   };
+  b.get_skill_library = [store, dl](const std::string& task) -> absl::StatusOr<v1::SkillLibrary> {
+    v1::GetSkillLibraryRequest req;
+    req.set_task(task);
+    return UnaryCall<v1::SkillLibrary>(
+        "store.GetSkillLibrary", dl,
+        [&](grpc::ClientContext* c, v1::SkillLibrary* out) { return store->GetSkillLibrary(c, req, out); });
+  };
   b.get_features = [store, dl](const v1::GetFeaturesRequest& req) -> absl::StatusOr<v1::GetFeaturesResponse> {
     return UnaryCall<v1::GetFeaturesResponse>(
         "store.GetFeatures", dl * 3,

@@ -234,6 +234,7 @@ void ExpectConceptTreeEqualsThePipeline(const TaskData& d, bool held_out) {
   po.seed = 3;
   po.history = true;
   po.held_out_decision_concepts = held_out;
+  po.choose_decision_concepts = false;
   auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
   ASSERT_TRUE(mf.ok()) << mf.status();
   auto policy = pipeline::ConceptTreePolicy::Load(*mf);
@@ -265,6 +266,63 @@ void ExpectConceptTreeEqualsThePipeline(const TaskData& d, bool held_out) {
 }
 
 TEST_F(ExperimentData, ConceptTreeEqualsThePipeline) { ExpectConceptTreeEqualsThePipeline(data(), true); }
+
+// The default: the reading that decides left-out training episodes better, the same choice in
+// the pipeline (recorded in the model's metrics) as from the experiment's two readings.
+TEST_F(ExperimentData, ThePipelineChoosesTheReadingAsTheExperimentDoes) {
+  const TaskData& d = data();
+  ConceptLayerConfig cfg;
+  cfg.lambda = 0.1;
+  cfg.steps = 60;
+  cfg.seed = 3;
+  cfg.held_out_decision_concepts = true;
+  auto c = TrainConceptOutputs(d, cfg);
+  ASSERT_TRUE(c.ok()) << c.status();
+  auto in = ConceptEpisodes(d, c->train_c);
+  auto out = ConceptEpisodes(d, c->decision_c);
+  ASSERT_TRUE(in.ok() && out.ok());
+  tree::TreeOptions to;
+  to.max_depth = 7;
+  to.random_state = 3;
+  auto choice = pipeline::ChooseDecisionConcepts(*in, *out, d.task->concepts, true, to);
+  ASSERT_TRUE(choice.ok()) << choice.status();
+  EXPECT_GE(choice->in_sample_accuracy, 0.0);
+  EXPECT_LE(choice->held_out_accuracy, 1.0);
+  EXPECT_EQ(choice->held_out, choice->held_out_accuracy > choice->in_sample_accuracy);
+  EXPECT_FALSE(pipeline::ChooseDecisionConcepts(*in, {}, d.task->concepts, true, to).ok());
+
+  std::vector<pipeline::EpisodeData> eps;
+  for (const auto& ep : d.train) {
+    pipeline::EpisodeData e;
+    for (const auto& w : ep.windows) {
+      pipeline::WindowData wd;
+      wd.skill = w.skill;
+      wd.features = d.train_features.middleRows(w.row_begin, w.rows);
+      wd.labels = d.train_labels.middleRows(w.row_begin, w.rows);
+      e.windows.push_back(std::move(wd));
+    }
+    eps.push_back(std::move(e));
+  }
+  pipeline::TrainOptions po;
+  po.lambda = 0.1;
+  po.steps = 60;
+  po.seed = 3;
+  po.history = true;
+  auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
+  ASSERT_TRUE(mf.ok()) << mf.status();
+  const auto& metrics = mf->training().metrics();
+  ASSERT_TRUE(metrics.count("decision_concepts_held_out"));
+  EXPECT_EQ(metrics.at("decision_concepts_held_out"), choice->held_out ? 1.0 : 0.0);
+  EXPECT_DOUBLE_EQ(metrics.at("loo_step_accuracy_in_sample"), choice->in_sample_accuracy);
+  EXPECT_DOUBLE_EQ(metrics.at("loo_step_accuracy_held_out"), choice->held_out_accuracy);
+  auto rows = BuildTreeRows(d, choice->held_out ? c->decision_c : c->train_c, true);
+  ASSERT_TRUE(rows.ok());
+  auto run = FitAndEvaluateTree(d, *rows, c->test_c, 7, 3);
+  ASSERT_TRUE(run.ok());
+  auto policy = pipeline::ConceptTreePolicy::Load(*mf);
+  ASSERT_TRUE(policy.ok());
+  EXPECT_EQ(policy->tree().threshold, run->model.threshold);
+}
 TEST_F(ExperimentData, ConceptTreeOnInSampleConceptsEqualsThePipeline) {
   ExpectConceptTreeEqualsThePipeline(data(), false);
 }

@@ -4,7 +4,7 @@ target_link_libraries(ct_test_stack PUBLIC ct_service_common ct_grpc ct_util)
 ct_add_test(NAME service_config_test SOURCES config_test.cc LIBS ct_service_common LABELS "unit")
 if(TARGET ct_sim)
   ct_add_test(NAME stack_integration_test SOURCES stack_integration_test.cc
-    LIBS ct_test_stack ct_sim ct_image ct_grpc LABELS "service")
+    LIBS ct_test_stack ct_sim ct_sim_proto ct_image ct_pipeline ct_grpc LABELS "service")
 endif()
 # Health, reflection and SIGTERM of every service binary, from a client that does not link
 # gRPC's reflection library (see the test's header).

@@ -9,11 +9,15 @@
 #include <thread>
 
 #include "common/image/image.h"
+#include "common/pipeline/concept_tree.h"
 #include "common/sim/episode.h"
 #include "common/sim/episode_io.h"
+#include "common/sim/task.h"
+#include "common/sim/task_proto.h"
 #include "concepttree/v1/policy.grpc.pb.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "concepttree/v1/trainer.grpc.pb.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "services/common/rpc.h"
 #include "tests/services/local_stack.h"
@@ -130,6 +134,10 @@ TEST_F(StackIntegration, WholePath) {
   EXPECT_EQ(done.encoded_features(), total_frames);
   EXPECT_EQ(done.cached_features(), 0);
   EXPECT_TRUE(done.metrics().count("val_step_accuracy"));
+  // No skill library in the store yet: λ and depth resolve to 0.1 and 7, shown in the job.
+  EXPECT_TRUE(done.request().has_skill_loss_weight());
+  EXPECT_DOUBLE_EQ(done.request().skill_loss_weight(), 0.1);
+  EXPECT_EQ(done.request().max_depth(), 7);
   const std::string v1_version = done.model_version();
 
   // 3. Activate.
@@ -259,9 +267,20 @@ TEST_F(StackIntegration, WholePath) {
     EXPECT_NE(dg.taken(), dg.required());
   }
 
-  // 8. A second job on the same frames reuses the feature cache.
+  // 8. A second job on the same frames reuses the feature cache; the task's skill library now
+  // holds training defaults, which the job takes for its unset λ and depth.
+  {
+    v1::SkillLibrary lib = sim::SkillLibraryProto(sim::GetTask(kTask));
+    lib.mutable_training_defaults()->set_skill_loss_weight(0.5);
+    lib.mutable_training_defaults()->set_max_depth(4);
+    v1::SkillLibrary stored;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    ASSERT_TRUE(store->PutSkillLibrary(&ctx, lib, &stored).ok());
+  }
   tr.set_seed(2);
   tr.set_history(false);
+  tr.set_decision_concepts(v1::DECISION_CONCEPTS_IN_SAMPLE);
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
@@ -274,6 +293,30 @@ TEST_F(StackIntegration, WholePath) {
   EXPECT_EQ(done2.encoded_features(), 0);
   const std::string v2_version = done2.model_version();
   ASSERT_NE(v1_version, v2_version);
+  EXPECT_DOUBLE_EQ(done2.request().skill_loss_weight(), 0.5);
+  EXPECT_EQ(done2.request().max_depth(), 4);
+  {
+    v1::GetModelRequest gm;
+    gm.set_model_version(v2_version);
+    v1::GetModelResponse model;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    ASSERT_TRUE(store->GetModel(&ctx, gm, &model).ok());
+    EXPECT_DOUBLE_EQ(model.model().training().skill_loss_weight(), 0.5);
+    EXPECT_EQ(model.model().training().max_depth(), 4);
+    EXPECT_LE(pipeline::ConceptTreePolicy::Load(model.model())->tree().max_depth(), 4);
+  }
+  // A bad explicit setting is refused at once, naming the field.
+  {
+    v1::StartTrainingRequest bad = tr;
+    bad.set_max_depth(0);
+    v1::TrainingJob j;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, 10000);
+    const grpc::Status st = trainer->StartTraining(&ctx, bad, &j);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(st.error_message(), ::testing::HasSubstr("max_depth must be >= 1"));
+  }
 
   // 9. Switch models under load: no request may fail.
   auto png = image::EncodeImage(test_ep->windows[0].frames[0]);

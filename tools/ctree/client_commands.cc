@@ -148,9 +148,20 @@ absl::Status Train(Args& a) {
     if (*end != '\0' || v < 0) return absl::InvalidArgumentError(absl::StrCat("--lambda '", lambda, "' is not a number >= 0"));
     req.set_skill_loss_weight(v);
   }
-  ASSIGN_OR_RETURN(int depth, a.Int("max-depth", 7));
-  req.set_max_depth(depth);
+  if (a.Has("max-depth")) {
+    ASSIGN_OR_RETURN(int depth, a.Int("max-depth", 7));
+    req.set_max_depth(depth);
+  }
   req.set_history(!a.Bool("no-history"));
+  if (a.Has("decision-concepts")) {
+    const std::string v = a.Get("decision-concepts", "");
+    if (v != "choose" && v != "held-out" && v != "in-sample")
+      return absl::InvalidArgumentError(
+          absl::StrCat("--decision-concepts: '", v, "' is not choose, held-out or in-sample"));
+    req.set_decision_concepts(v == "choose"     ? v1::DECISION_CONCEPTS_CHOOSE
+                              : v == "held-out" ? v1::DECISION_CONCEPTS_HELD_OUT
+                                                : v1::DECISION_CONCEPTS_IN_SAMPLE);
+  }
   ASSIGN_OR_RETURN(int seed, a.Int("seed", 0));
   req.set_seed(static_cast<uint32_t>(seed));
   req.set_encoder(a.Get("encoder", "classic"));
@@ -437,10 +448,13 @@ std::vector<Command> ClientCommands() {
       {"store", "import", "import episode directories (simulator format) into the store, atomically",
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",
-       std::string("usage: ctree train --task T [--lambda L] [--max-depth 7] [--no-history] [--seed 0] [--steps 1000]\n"
+       std::string("usage: ctree train --task T [--lambda L] [--max-depth D] [--no-history] [--seed 0] [--steps 1000]\n"
                    "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]]\n"
+                   "                   [--decision-concepts choose|held-out|in-sample]\n"
                    "                   [--weight-decay 0] [--label-smoothing 0] [--episode ID ...] [--annotator sim-vlm]\n"
-                   "                   [--activate] [--no-wait]\n") + kAddr,
+                   "                   [--activate] [--no-wait]\n"
+                   "  Unset --lambda / --max-depth: the task's training defaults (its skill library; else 0.1 / 7).\n") +
+           kAddr,
        {"no-history", "activate", "no-wait"}, Train},
       {"models", "list", "registered models", std::string("usage: ctree models list [--task T]\n") + kAddr, {}, ModelsList},
       {"models", "activate", "make a model active (concept and policy services switch)",

@@ -25,7 +25,7 @@ constexpr char kUsage[] =
     "                        [--encoder classic|onnx --onnx-model PATH [--onnx-output-layer L]\n"
     "                         [--onnx-pooling pyramid|global|flatten]] [--test-seed-base N]\n"
     "                        [--standardize-inputs] [--input-dim 512] [--weight-decay W] [--label-smoothing 0]\n"
-    "                        [--decision-concepts held-out|in-sample]\n"
+    "                        [--decision-concepts choose|held-out|in-sample]\n"
     "                        [--lambdas 0,0.05,0.1,0.2,0.5,1] [--augment 0] [--feature-cache DIR | --no-feature-cache]\n"
     "                        [--no-progress]\n"
     "\n"
@@ -63,10 +63,11 @@ constexpr char kUsage[] =
     "  --weight-decay X    L2 penalty on the concept layer's W (Adam weight_decay; default 0.1 for\n"
     "                      --encoder onnx, 0 for classic: measured, docs/RESULTS.md)\n"
     "  --label-smoothing E train on VLM labels y (1 - E) + E / 2, E in [0, 0.5)\n"
-    "  --decision-concepts held-out|in-sample  what the main ConceptTree's tree and ConceptSLC's head\n"
-    "                      train on: held-out concept values (default; each training episode read by a\n"
-    "                      concept layer trained on the others, one layer per episode more) or the\n"
-    "                      layer's own reading of its training frames\n"
+    "  --decision-concepts choose|held-out|in-sample  what the main ConceptTree's tree trains on:\n"
+    "                      held-out concept values (each training episode read by a concept layer\n"
+    "                      trained on the others, one layer per episode more), the layer's own reading\n"
+    "                      of its training frames, or (default) the one that decides left-out training\n"
+    "                      episodes better; ConceptSLC's head takes the held-out values unless in-sample\n"
     "  --lambdas L,...     the skill-loss weights of the lambda sweep (default 0,0.05,0.1,0.2,0.5,1)\n"
     "  --augment K         K colour-jittered, shifted copies of every training frame for the concept layer\n"
     "  --feature-cache DIR encoded features kept between runs, keyed by encoder version and frame\n"
@@ -160,10 +161,11 @@ absl::Status Experiment(Args& a) {
   RETURN_IF_ERROR(int_flag("input-dim", &o.input.max_dim, 0));
   if (a.Has("decision-concepts")) {
     const std::string v = a.Get("decision-concepts", "");
-    if (v != "held-out" && v != "in-sample")
+    if (v != "choose" && v != "held-out" && v != "in-sample")
       return absl::InvalidArgumentError(
-          absl::StrCat("--decision-concepts: '", v, "' is not held-out or in-sample"));
-    o.held_out_decision_concepts = v == "held-out";
+          absl::StrCat("--decision-concepts: '", v, "' is not choose, held-out or in-sample"));
+    o.held_out_decision_concepts = v != "in-sample";
+    o.choose_decision_concepts = v == "choose";
     cmd.push_back("--decision-concepts " + v);
   }
   if (a.Bool("no-standardize")) {
