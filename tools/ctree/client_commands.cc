@@ -109,8 +109,22 @@ absl::Status StoreInitTask(Args& a) {
   auto have_lib = UnaryCall<v1::SkillLibrary>("store.GetSkillLibrary", dl, [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
     return stub->GetSkillLibrary(c, lq, o);
   });
-  if (have_lib.ok()) {
+  if (have_lib.ok() && have_lib->has_training_defaults()) {
     std::printf("task %s: skill library already stored (%d skills)\n", spec->id.c_str(), have_lib->skills_size());
+    return absl::OkStatus();
+  }
+  if (have_lib.ok()) {
+    // A library stored before training defaults existed: add the task's, keep the rest.
+    v1::SkillLibrary lib = *have_lib;
+    *lib.mutable_training_defaults() = sim::SkillLibraryProto(*spec).training_defaults();
+    ASSIGN_OR_RETURN(v1::SkillLibrary stored,
+                     UnaryCall<v1::SkillLibrary>("store.PutSkillLibrary", dl, [&](grpc::ClientContext* c,
+                                                                                   v1::SkillLibrary* o) {
+                       return stub->PutSkillLibrary(c, lib, o);
+                     }));
+    std::printf("task %s: skill library already stored (%d skills); training defaults added (lambda %g, depth %d)\n",
+                spec->id.c_str(), stored.skills_size(), stored.training_defaults().skill_loss_weight(),
+                stored.training_defaults().max_depth());
     return absl::OkStatus();
   }
   if (have_lib.status().code() != absl::StatusCode::kNotFound) return have_lib.status();
