@@ -20,6 +20,7 @@ void FileMethods(const std::vector<MethodResult>& from, int s, std::vector<Metho
         });
     PutFrom(r.cr, x.cr, s), PutFrom(r.step_accuracy, x.step_accuracy, s);
     PutFrom(r.lambda, x.lambda, s), PutFrom(r.nonzero_weights, x.nonzero_weights, s);
+    PutFrom(r.held_out_concepts, x.held_out_concepts, s);
   }
 }
 

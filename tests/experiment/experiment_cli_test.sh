@@ -14,6 +14,10 @@ for bad in -1 abc; do
   fi
   [[ $(printf '%s\n' "$err" | wc -l) -eq 1 && $err == *test-seed-base* ]] || { echo "unclear error: $err"; exit 1; }
 done
+if err=$("$ctree" experiment --quick --no-progress --decision-concepts sometimes --out "$out/bad" 2>&1); then
+  echo "--decision-concepts sometimes was accepted"; exit 1
+fi
+[[ $(printf '%s\n' "$err" | wc -l) -eq 1 && $err == *"is not choose, held-out or in-sample"* ]] || { echo "unclear error: $err"; exit 1; }
 "$ctree" experiment --quick --no-progress --test-seed-base 7 --feature-cache "$out/cache" --out "$out" "$@"
 ls "$out"/cache/*.ctfc > /dev/null || { echo "no feature cache file written"; exit 1; }
 echo "ctree experiment --quick $*: $(( $(date +%s) - start )) s"
@@ -36,9 +40,13 @@ for r in rows:
     assert r["seeds"] == j["experiment"]["seeds"], r
     assert all(0.0 <= x <= 1.0 for x in r["cr_per_seed"]), r
     seen.add((r["method"], r["history"]))
+    if r["method"] == "ConceptTree":  # which reading its tree took, per seed (the default: chosen)
+        assert len(r["tree_on_held_out_concepts_per_seed"]) == r["seeds"], r
+        assert all(x in (0.0, 1.0) for x in r["tree_on_held_out_concepts_per_seed"]), r
 missing = {(m, h) for m in methods for h in (False, True)} - seen
 assert not missing, f"missing rows: {missing}"
 assert j["experiment"]["seeds"] == 2 and j["experiment"]["quick"] is True
+assert j["experiment"]["decision_concepts"] == "choose", j["experiment"]
 ab = j["ablations"]
 assert {s["setting"] for s in ab["settings"]} == {"full", "w/o history", "w/o skill loss", "w/ similarity target",
                                                  "w/ standardised inputs + weight decay",
