@@ -86,11 +86,11 @@ struct ExperimentOptions {
   // concept values (ConceptLayerConfig::held_out_decision_concepts; measured, docs/RESULTS.md);
   // false: on the layer's own reading of its training frames. The λ sweep and the other
   // ablations train on in-sample values; kSettingInSampleConcepts is the main layer in sample.
-  bool held_out_decision_concepts = true;
+  bool held_out_decision_concepts = false;
   // With held_out_decision_concepts: the main trees take the reading that
   // pipeline::ChooseDecisionConcepts picks on the training episodes (leave one episode out),
   // per seed and history setting, instead of always the held-out one.
-  bool choose_decision_concepts = true;
+  bool choose_decision_concepts = false;
   int main_depth = 7;
   std::vector<int> depths = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
   std::vector<double> lambdas = {0.0, 0.05, 0.1, 0.2, 0.5, 1.0};

@@ -65,12 +65,13 @@ struct TrainOptions {
   double label_smoothing = 0.0;
   // The tree may train on held-out concept values: each episode's frames read by a concept
   // layer trained on the other episodes (concept/held_out.h; one layer per episode more, needs
-  // two episodes or more). false: always on the final layer's reading of its own training
-  // frames. Measured, docs/RESULTS.md.
-  bool held_out_decision_concepts = true;
+  // two episodes or more). false (the default, the paper's reading): on the final layer's
+  // reading of its own training frames. Measured, docs/RESULTS.md: held-out helps
+  // Fruits-Snacks and Heat-Bread and hurts Cola.
+  bool held_out_decision_concepts = false;
   // With held_out_decision_concepts: pick held-out or in-sample by ChooseDecisionConcepts
   // instead of always held-out.
-  bool choose_decision_concepts = true;
+  bool choose_decision_concepts = false;
   tree::TreeOptions tree;  // entropy, balanced, depth 7
   uint32_t seed = 0;
   std::function<void(const TrainStage&)> on_progress;

@@ -361,8 +361,9 @@ absl::Status TrainerEngine::Run(Job* job) {
   opt.label_smoothing = req.label_smoothing();
   opt.history = req.history();
   opt.tree.max_depth = req.max_depth();
-  opt.held_out_decision_concepts = req.decision_concepts() != v1::DECISION_CONCEPTS_IN_SAMPLE;
-  opt.choose_decision_concepts = req.decision_concepts() != v1::DECISION_CONCEPTS_HELD_OUT;
+  opt.held_out_decision_concepts = req.decision_concepts() == v1::DECISION_CONCEPTS_HELD_OUT ||
+                                   req.decision_concepts() == v1::DECISION_CONCEPTS_CHOOSE;
+  opt.choose_decision_concepts = req.decision_concepts() == v1::DECISION_CONCEPTS_CHOOSE;
   opt.seed = req.seed();
   opt.cancel = &job->cancel;
   opt.on_progress = [&](const pipeline::TrainStage& ts) {

@@ -40,13 +40,13 @@ for r in rows:
     assert r["seeds"] == j["experiment"]["seeds"], r
     assert all(0.0 <= x <= 1.0 for x in r["cr_per_seed"]), r
     seen.add((r["method"], r["history"]))
-    if r["method"] == "ConceptTree":  # which reading its tree took, per seed (the default: chosen)
-        assert len(r["tree_on_held_out_concepts_per_seed"]) == r["seeds"], r
+    if r["method"] == "ConceptTree" and j["experiment"]["decision_concepts"] != "in-sample":
+        assert len(r["tree_on_held_out_concepts_per_seed"]) == r["seeds"], r  # its tree's reading per seed
         assert all(x in (0.0, 1.0) for x in r["tree_on_held_out_concepts_per_seed"]), r
 missing = {(m, h) for m in methods for h in (False, True)} - seen
 assert not missing, f"missing rows: {missing}"
 assert j["experiment"]["seeds"] == 2 and j["experiment"]["quick"] is True
-assert j["experiment"]["decision_concepts"] == "choose", j["experiment"]
+assert j["experiment"]["decision_concepts"] in ("in-sample", "held-out", "choose"), j["experiment"]
 ab = j["ablations"]
 assert {s["setting"] for s in ab["settings"]} == {"full", "w/o history", "w/o skill loss", "w/ similarity target",
                                                  "w/ standardised inputs + weight decay",

@@ -308,6 +308,8 @@ TEST_F(ExperimentData, ThePipelineChoosesTheReadingAsTheExperimentDoes) {
   po.steps = 60;
   po.seed = 3;
   po.history = true;
+  po.held_out_decision_concepts = true;
+  po.choose_decision_concepts = true;
   auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
   ASSERT_TRUE(mf.ok()) << mf.status();
   const auto& metrics = mf->training().metrics();
