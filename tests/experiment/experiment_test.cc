@@ -195,6 +195,33 @@ TEST_F(ExperimentData, EvaluateFollowsTheProtocol) {
   EXPECT_FALSE(Evaluate(d, {1, 2}).ok());
 }
 
+// The experiment's training frames as the pipeline takes them.
+std::vector<pipeline::EpisodeData> PipelineEpisodes(const TaskData& d) {
+  std::vector<pipeline::EpisodeData> eps;
+  for (const auto& ep : d.train) {
+    pipeline::EpisodeData e;
+    for (const auto& w : ep.windows) {
+      pipeline::WindowData wd;
+      wd.skill = w.skill;
+      wd.features = d.train_features.middleRows(w.row_begin, w.rows);
+      wd.labels = d.train_labels.middleRows(w.row_begin, w.rows);
+      e.windows.push_back(std::move(wd));
+    }
+    eps.push_back(std::move(e));
+  }
+  return eps;
+}
+
+// The settings the experiment side of these tests uses (λ 0.1, 60 steps, seed 3, history).
+pipeline::TrainOptions PipelineOptions() {
+  pipeline::TrainOptions po;
+  po.lambda = 0.1;
+  po.steps = 60;
+  po.seed = 3;
+  po.history = true;
+  return po;
+}
+
 // ConceptTree here is the product's pipeline: TrainConceptTree on the same frames gives the
 // same concept layer and the same tree, with the tree on held-out concepts (both defaults) and
 // on in-sample ones.
@@ -216,23 +243,8 @@ void ExpectConceptTreeEqualsThePipeline(const TaskData& d, bool held_out) {
   auto run = FitAndEvaluateTree(d, *rows, c->test_c, 7, 3);
   ASSERT_TRUE(run.ok()) << run.status();
 
-  std::vector<pipeline::EpisodeData> eps;
-  for (const auto& ep : d.train) {
-    pipeline::EpisodeData e;
-    for (const auto& w : ep.windows) {
-      pipeline::WindowData wd;
-      wd.skill = w.skill;
-      wd.features = d.train_features.middleRows(w.row_begin, w.rows);
-      wd.labels = d.train_labels.middleRows(w.row_begin, w.rows);
-      e.windows.push_back(std::move(wd));
-    }
-    eps.push_back(std::move(e));
-  }
-  pipeline::TrainOptions po;
-  po.lambda = 0.1;
-  po.steps = 60;
-  po.seed = 3;
-  po.history = true;
+  const std::vector<pipeline::EpisodeData> eps = PipelineEpisodes(d);
+  pipeline::TrainOptions po = PipelineOptions();
   po.held_out_decision_concepts = held_out;
   po.choose_decision_concepts = false;
   auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
@@ -291,23 +303,8 @@ TEST_F(ExperimentData, ThePipelineChoosesTheReadingAsTheExperimentDoes) {
   EXPECT_EQ(choice->held_out, choice->held_out_accuracy > choice->in_sample_accuracy);
   EXPECT_FALSE(pipeline::ChooseDecisionConcepts(*in, {}, d.task->concepts, true, to).ok());
 
-  std::vector<pipeline::EpisodeData> eps;
-  for (const auto& ep : d.train) {
-    pipeline::EpisodeData e;
-    for (const auto& w : ep.windows) {
-      pipeline::WindowData wd;
-      wd.skill = w.skill;
-      wd.features = d.train_features.middleRows(w.row_begin, w.rows);
-      wd.labels = d.train_labels.middleRows(w.row_begin, w.rows);
-      e.windows.push_back(std::move(wd));
-    }
-    eps.push_back(std::move(e));
-  }
-  pipeline::TrainOptions po;
-  po.lambda = 0.1;
-  po.steps = 60;
-  po.seed = 3;
-  po.history = true;
+  const std::vector<pipeline::EpisodeData> eps = PipelineEpisodes(d);
+  pipeline::TrainOptions po = PipelineOptions();
   po.held_out_decision_concepts = true;
   po.choose_decision_concepts = true;
   auto mf = pipeline::TrainConceptTree(eps, d.task->concepts, "heat-bread", {}, po);
