@@ -228,11 +228,7 @@ absl::StatusOr<std::vector<v1::Episode>> Store::ListEpisodes(const std::string& 
     ASSIGN_OR_RETURN(Statement q, db_->Prepare(sql));
     if (!task.empty()) q.BindText(1, task);
     if (!split.empty()) q.BindText(2, split);
-    while (true) {
-      ASSIGN_OR_RETURN(bool row, q.Step());
-      if (!row) break;
-      ids.push_back(q.ColumnText(0));
-    }
+    ASSIGN_OR_RETURN(ids, internal::FirstColumnTexts(q));
   }
   std::vector<v1::Episode> out;
   for (const std::string& id : ids) {

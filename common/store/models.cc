@@ -209,11 +209,7 @@ absl::StatusOr<std::vector<v1::ModelInfo>> Store::ListModels(const std::string& 
                                                             : "SELECT model_version FROM models WHERE task = ? "
                                                               "ORDER BY created_ns DESC, rowid DESC"));
     if (!task.empty()) q.BindText(1, task);
-    while (true) {
-      ASSIGN_OR_RETURN(bool row, q.Step());
-      if (!row) break;
-      versions.push_back(q.ColumnText(0));
-    }
+    ASSIGN_OR_RETURN(versions, internal::FirstColumnTexts(q));
   }
   std::vector<v1::ModelInfo> out;
   for (const std::string& v : versions) {

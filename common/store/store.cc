@@ -67,13 +67,7 @@ absl::Status Store::EnsureTask(const std::string& task) {
 absl::StatusOr<std::vector<std::string>> Store::ListTasks() {
   absl::MutexLock lock(&mu_);
   ASSIGN_OR_RETURN(Statement q, db_->Prepare("SELECT task FROM tasks ORDER BY task"));
-  std::vector<std::string> out;
-  while (true) {
-    ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    out.push_back(q.ColumnText(0));
-  }
-  return out;
+  return internal::FirstColumnTexts(q);
 }
 
 }  // namespace concepttree::store

@@ -88,4 +88,13 @@ absl::Status FillLeafDistribution(Database& db, v1::Decision* d) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::vector<std::string>> FirstColumnTexts(Statement& q) {
+  std::vector<std::string> out;
+  while (true) {
+    ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) return out;
+    out.push_back(q.ColumnText(0));
+  }
+}
+
 }  // namespace concepttree::store::internal

@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -31,6 +32,8 @@ absl::Status Prefix(const absl::Status& s, const std::string& what);
 // Whether a query with one bound parameter (text / integer) returns a row.
 absl::StatusOr<bool> Exists(Database& db, const std::string& sql, const std::string& key);
 absl::StatusOr<bool> ExistsId(Database& db, const std::string& sql, int64_t key);
+// Steps a prepared query to its end and returns its first column's text, row by row.
+absl::StatusOr<std::vector<std::string>> FirstColumnTexts(Statement& q);
 
 // Parses a stored serialized proto; DATA_LOSS naming `what` when it does not parse.
 absl::Status ParseBlob(const std::string& bytes, google::protobuf::Message* m, const std::string& what);
