@@ -128,11 +128,9 @@ absl::StatusOr<DecisionConceptsChoice> ChooseDecisionConcepts(
     for (size_t t = 0; t < wins.size(); ++t) {
       if (wins[t].frames.empty() || (t > 0 && wins[t - 1].frames.empty()))
         return absl::InvalidArgumentError(absl::StrCat("episode ", e, " window ", t, " has no frames"));
-      std::vector<double> input = wins[t].frames[0];
-      if (history) {
-        input = wins[t == 0 ? 0 : t - 1].frames[0];
-        input.insert(input.end(), wins[t].frames[0].begin(), wins[t].frames[0].end());
-      }
+      const std::vector<double>& cur = wins[t].frames[0];
+      const std::vector<double> input =
+          history ? tree::HistoryInput(t == 0 ? std::nullopt : std::optional(wins[t - 1].frames[0]), cur) : cur;
       ++decisions;
       right_in += t_in.classes[t_in.Predict(input)] == wins[t].skill;
       right_out += t_out.classes[t_out.Predict(input)] == wins[t].skill;
