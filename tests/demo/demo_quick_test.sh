@@ -15,7 +15,7 @@ trap 'rm -rf "$tmp"' EXIT
 base=$("$python" - <<'PY'
 import random, socket
 for _ in range(200):
-    b = random.randrange(20000, 60000)
+    b = random.randrange(20000, 32000)  # below the kernel's ephemeral range (32768-60999)
     socks = []
     try:
         for p in range(b, b + 6):

@@ -16,6 +16,7 @@
 #include "common/util/csv.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "services/common/server.h"
+#include "tests/services/listening_address.h"
 
 namespace concepttree::testing {
 
@@ -70,6 +71,8 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
     if (!mkdtemp(tmpl)) return absl::InternalError("mkdtemp failed");
     s->data_dir_ = tmpl;
   }
+  // A service that is not started still needs an address its dependents can be given (they
+  // will find nothing there); a started one binds port 0 and its real address replaces this.
   for (const auto& name : {"store", "concept", "policy", "ingest", "trainer", "gateway"})
     s->addresses_[name] = absl::StrCat("127.0.0.1:", FreeLoopbackPort());
   for (const auto& name : services) {
@@ -77,7 +80,7 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
     if (it == Binaries().end()) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
     const std::string bin = BinaryDir() + "/" + it->second;
     if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
-    std::vector<std::string> args = {bin, "--listen", s->addresses_[name]};
+    std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
     if (name == "store") {
       args.insert(args.end(), {"--db", s->data_dir_ + "/store.db"});
     } else {
@@ -102,11 +105,14 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
     s->pids_[name] = pid;
     s->order_.push_back(name);
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    while (!Healthy(s->addresses_[name])) {
+    std::string bound;
+    while (bound.empty() || !Healthy(bound)) {
       if (!s->Running(name) || std::chrono::steady_clock::now() > deadline)
         return absl::UnavailableError(absl::StrCat(name, " did not become healthy; log:\n", s->Log(name)));
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (bound.empty()) bound = ListeningAddressInLog(log);
     }
+    s->addresses_[name] = bound;
   }
   return s;
 }

@@ -6,11 +6,8 @@
 //
 // This binary must not link gRPC's reflection library (it defines the same messages as the
 // client-side proto used here), so it starts the processes itself instead of using LocalStack.
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -29,27 +26,13 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "gtest/gtest.h"
+#include "tests/services/listening_address.h"
 
 namespace {
 
 using ::testing::Contains;
 using ::testing::HasSubstr;
 namespace refl = grpc::reflection::v1alpha;
-
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0) {
-    close(fd);
-    return 0;
-  }
-  socklen_t len = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
 
 std::string Bin(const std::string& name) {
   const char* b = std::getenv("CT_BINARY_DIR");
@@ -83,8 +66,7 @@ class Services : public ::testing::Test {
     ASSERT_NE(mkdtemp(tmpl), nullptr);
     dir_ = new std::string(tmpl);
     procs_ = new std::map<std::string, Proc>;
-    for (const char* name : {"store", "concept", "policy", "ingest", "trainer", "gateway"})
-      (*procs_)[name].address = "127.0.0.1:" + std::to_string(FreePort());
+    // Each binds port 0 and its log names the port; dependents start after what they need.
     for (const char* name : {"store", "concept", "policy", "ingest", "trainer", "gateway"}) Start(name);
   }
   static void TearDownTestSuite() {
@@ -102,7 +84,7 @@ class Services : public ::testing::Test {
   static void Start(const std::string& name) {
     Proc& p = (*procs_)[name];
     auto addr = [](const char* n) { return (*procs_)[n].address; };
-    std::vector<std::string> args = {Bin(name + "_service"), "--listen", p.address};
+    std::vector<std::string> args = {Bin(name + "_service"), "--listen", "127.0.0.1:0"};
     if (name == "store") {
       args.insert(args.end(), {"--db", *dir_ + "/store.db"});
     } else {
@@ -125,9 +107,10 @@ class Services : public ::testing::Test {
       _exit(127);
     }
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    while (Health(p.address, "") != grpc::health::v1::HealthCheckResponse::SERVING) {
+    while (p.address.empty() || Health(p.address, "") != grpc::health::v1::HealthCheckResponse::SERVING) {
       ASSERT_LT(std::chrono::steady_clock::now(), until) << name << " did not become healthy (log " << p.log << ")";
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (p.address.empty()) p.address = concepttree::testing::ListeningAddressInLog(p.log);
     }
   }
 
