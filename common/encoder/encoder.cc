@@ -34,6 +34,10 @@ absl::StatusOr<std::unique_ptr<Encoder>> CreateEncoder(const EncoderSpec& spec) 
           "got %d",
           kClassicInputSide, kClassicInputSide, kClassicInputSide, spec.input_size));
     }
+    if (!spec.extra_input_sizes.empty()) {
+      return absl::InvalidArgumentError(
+          "the classic encoder reads one scale: EncoderSpec.extra_input_sizes must be empty");
+    }
     if (!spec.model_path.empty() || !spec.output_layer.empty()) {
       return absl::InvalidArgumentError(absl::StrFormat(
           "the classic encoder takes no model: EncoderSpec.model_path='%s' and "

@@ -60,6 +60,10 @@ struct EncoderSpec {
   // onnx). The classic encoder always works at 256x256 and accepts only 0 or
   // 256 here.
   int input_size = 0;
+  // --- onnx only: more input sides, each a forward pass of the whole image at that side
+  // whose pooled features are appended to those of input_size (a multi-scale read: a finer
+  // map for small objects beside the coarse one). Empty = one scale. Each in [8, 4096].
+  std::vector<int> extra_input_sizes;
   // Layer whose output is the feature. Empty = the last 4-D float feature map with a
   // spatial extent of at least 2x2 (for a CNN classifier: the last convolutional block
   // before global pooling), or the network output when there is none; kNetworkOutput =

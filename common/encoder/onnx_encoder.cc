@@ -89,6 +89,12 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
         "EncoderSpec.input_size must be 0 (default %d) or in [8, 4096], got %d",
         kOnnxDefaultInputSize, spec.input_size));
   }
+  for (const int extra : spec.extra_input_sizes) {
+    if (extra < 8 || extra > 4096) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("EncoderSpec.extra_input_sizes must each be in [8, 4096], got %d", extra));
+    }
+  }
   if (!(spec.int8_output_scale >= 0.0f) || !std::isfinite(spec.int8_output_scale)) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "EncoderSpec.int8_output_scale must be 0 (unset) or positive, got %g",
@@ -129,6 +135,9 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
   auto encoder = std::unique_ptr<OnnxEncoder>(new OnnxEncoder());
   encoder->spec_ = spec;
   encoder->input_size_ = input_size;
+  encoder->input_sizes_ = {input_size};
+  encoder->input_sizes_.insert(encoder->input_sizes_.end(), spec.extra_input_sizes.begin(),
+                               spec.extra_input_sizes.end());
   try {
     encoder->net_ = cv::dnn::readNetFromONNX(bytes.data(), bytes.size());
   } catch (const cv::Exception& e) {
@@ -178,8 +187,8 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
 
   encoder->id_ = spec.id.empty() ? "onnx:" + path.stem().string() : spec.id;
   encoder->version_ = absl::StrFormat(
-      "model=fnv1a64:%016x;input=%d;layer=%s;pool=%s;l2=%d;mean=%g,%g,%g;std=%g,%g,%g",
-      util::Fnv1a64(bytes), input_size, encoder->output_layer(),
+      "model=fnv1a64:%016x;input=%s;layer=%s;pool=%s;l2=%d;mean=%g,%g,%g;std=%g,%g,%g",
+      util::Fnv1a64(bytes), encoder->InputSizesText(), encoder->output_layer(),
       std::string(PoolingName(spec.pooling)), spec.l2_normalize ? 1 : 0, spec.mean[0],
       spec.mean[1], spec.mean[2], spec.stddev[0], spec.stddev[1], spec.stddev[2]);
   if (spec.int8_output_scale > 0.0f) {
@@ -189,10 +198,27 @@ absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSp
   return encoder;
 }
 
+std::string OnnxEncoder::InputSizesText() const { return absl::StrJoin(input_sizes_, "+"); }
+
 absl::Status OnnxEncoder::ForwardChunk(const std::vector<cv::Mat>& images, size_t begin,
                                        size_t end, std::vector<FeatureVector>& out) const {
+  std::vector<std::vector<float>> features(end - begin);
+  for (const int side : input_sizes_) RETURN_IF_ERROR(ForwardChunkAt(side, images, begin, end, features));
+  for (std::vector<float>& values : features) {
+    if (spec_.l2_normalize) L2NormalizeInPlace(values);
+    FeatureVector f;
+    f.encoder_id = id_;
+    f.encoder_version = version_;
+    f.values = std::move(values);
+    out.push_back(std::move(f));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status OnnxEncoder::ForwardChunkAt(int side, const std::vector<cv::Mat>& images, size_t begin,
+                                         size_t end, std::vector<std::vector<float>>& features) const {
   const int n = static_cast<int>(end - begin);
-  const int s = input_size_;
+  const int s = side;
   const int blob_shape[4] = {n, 3, s, s};
   cv::Mat blob(4, blob_shape, CV_32F);
   for (int i = 0; i < n; ++i) {
@@ -256,24 +282,22 @@ absl::Status OnnxEncoder::ForwardChunk(const std::vector<cv::Mat>& images, size_
   const auto* data = output.ptr<float>();
   for (int i = 0; i < n; ++i) {
     const float* sample = data + static_cast<size_t>(i) * per_sample;
-    FeatureVector f;
-    f.encoder_id = id_;
-    f.encoder_version = version_;
+    std::vector<float> values;
     if (map) {
-      f.values = PoolFeatureMap(sample, output.size[1], output.size[2], output.size[3],
-                                spec_.pooling == EncoderSpec::Pooling::kPyramid);
+      values = PoolFeatureMap(sample, output.size[1], output.size[2], output.size[3],
+                              spec_.pooling == EncoderSpec::Pooling::kPyramid);
     } else {
-      f.values.assign(sample, sample + per_sample);
+      values.assign(sample, sample + per_sample);
     }
-    for (size_t k = 0; k < f.values.size(); ++k) {
-      if (!std::isfinite(f.values[k])) {
+    for (size_t k = 0; k < values.size(); ++k) {
+      if (!std::isfinite(values[k])) {
         return absl::InternalError(absl::StrFormat(
-            "model produced a non-finite feature value %g at index %d (output shape %s)",
-            f.values[k], k, ShapeString(output)));
+            "model produced a non-finite feature value %g at index %d (input side %d, output shape %s)",
+            values[k], k, s, ShapeString(output)));
       }
     }
-    if (spec_.l2_normalize) L2NormalizeInPlace(f.values);
-    out.push_back(std::move(f));
+    std::vector<float>& dst = features[static_cast<size_t>(i)];
+    dst.insert(dst.end(), values.begin(), values.end());
   }
   return absl::OkStatus();
 }

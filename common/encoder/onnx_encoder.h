@@ -1,7 +1,8 @@
 // Encoder backed by any ONNX image model, run with OpenCV's dnn module
 // (cv::dnn::readNetFromONNX, CPU backend).
 //
-// Preprocessing: the CV_8UC3 RGB image is resized to input_size x input_size
+// Preprocessing: the CV_8UC3 RGB image is resized to input_size x input_size (and to each of
+// EncoderSpec::extra_input_sizes, one forward pass each, their pooled features appended)
 // (INTER_AREA when shrinking, INTER_LINEAR when enlarging), scaled to [0, 1],
 // normalised per RGB channel with spec.mean / spec.stddev (ImageNet by
 // default) and laid out as an NCHW float blob in RGB channel order. The
@@ -76,12 +77,18 @@ class OnnxEncoder final : public Encoder {
 
   // The last float 4-D map of at least 2x2 (see EncoderSpec::output_layer), "" if none.
   std::string LastFeatureMap() const;
-  // Runs one forward pass over already validated images; appends results.
+  // Runs one forward pass per input side over already validated images; appends results.
   absl::Status ForwardChunk(const std::vector<cv::Mat>& images, size_t begin, size_t end,
                             std::vector<FeatureVector>& out) const;
+  // One forward pass at `side`; appends each image's pooled features to features[i - begin].
+  absl::Status ForwardChunkAt(int side, const std::vector<cv::Mat>& images, size_t begin, size_t end,
+                              std::vector<std::vector<float>>& features) const;
+  // "224" or "224+448": the input sides, as the version string records them.
+  std::string InputSizesText() const;
 
   EncoderSpec spec_;
   int input_size_ = kOnnxDefaultInputSize;
+  std::vector<int> input_sizes_;  // input_size_, then EncoderSpec::extra_input_sizes
   int dim_ = 0;
   std::string id_;
   std::string version_;

@@ -12,6 +12,7 @@
 
 #include <unistd.h>
 
+#include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/encoder/scenes.h"
@@ -178,6 +179,41 @@ TEST_F(OnnxEncoderTest, DefaultIsThePyramidOfTheLastFeatureMap) {
   ASSERT_EQ(want.size(), got->values.size());
   for (size_t k = 0; k < want.size(); ++k) EXPECT_NEAR(got->values[k], want[k], 1e-4) << k;
   for (int o = 0; o < 4; ++o) EXPECT_NEAR(got->values[o], pooled[o], 1e-4);
+}
+
+TEST_F(OnnxEncoderTest, ExtraInputSizesAppendEachScalesFeatures) {
+  EncoderSpec one = TinySpec();
+  one.output_layer = kConvLayer;
+  one.pooling = EncoderSpec::Pooling::kGlobal;
+  EncoderSpec twice = one;
+  twice.input_size = 2 * kSide;
+  EncoderSpec both = one;
+  both.extra_input_sizes = {2 * kSide};
+  auto coarse = CreateOrDie(one);
+  auto fine = CreateOrDie(twice);
+  auto multi = CreateOrDie(both);
+  ASSERT_NE(coarse, nullptr);
+  ASSERT_NE(fine, nullptr);
+  ASSERT_NE(multi, nullptr);
+  EXPECT_EQ(multi->dim(), coarse->dim() + fine->dim());
+  EXPECT_THAT(multi->version(), HasSubstr(absl::StrCat("input=", kSide, "+", 2 * kSide, ";")));
+  EXPECT_THAT(coarse->version(), HasSubstr(absl::StrCat("input=", kSide, ";")));
+  const cv::Mat img = Pattern(96, 7);
+  const std::vector<float> a = coarse->Encode(img).value().values;
+  const std::vector<float> b = fine->Encode(img).value().values;
+  const std::vector<float> ab = multi->Encode(img).value().values;
+  ASSERT_EQ(ab.size(), a.size() + b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(ab[k], a[k], 1e-6) << k;
+  for (size_t k = 0; k < b.size(); ++k) EXPECT_NEAR(ab[a.size() + k], b[k], 1e-6) << k;
+  const std::vector<FeatureVector> batch = multi->EncodeBatch({img, img}).value();
+  ASSERT_EQ(batch.size(), 2u);
+  EXPECT_EQ(batch[1].values, ab);
+
+  both.extra_input_sizes = {2 * kSide, 5000};
+  EXPECT_THAT(OnnxEncoder::Create(both).status().message(), HasSubstr("extra_input_sizes must each be in [8, 4096], got 5000"));
+  EncoderSpec classic;
+  classic.extra_input_sizes = {448};
+  EXPECT_THAT(CreateEncoder(classic).status().message(), HasSubstr("classic encoder reads one scale"));
 }
 
 TEST_F(OnnxEncoderTest, L2NormalisationKeepsDirection) {

@@ -52,6 +52,7 @@ constexpr char kUsage[] =
     "  --concept-steps S   Adam steps of every concept layer\n"
     "  --encoder onnx      an ONNX image model instead of the classic encoder:\n"
     "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 224]\n"
+    "                      [--onnx-extra-input-sizes 448[,...]] (more scales, features appended)\n"
     "                      (default: the last 4-D feature map, pooled as a 1x1 + 2x2 + 3x3 pyramid;\n"
     "                      --onnx-pooling global for channel means only)\n"
     "  --test-seed-base N  test episodes from simulator seeds N.. of the test split (default 0)\n"
@@ -125,6 +126,18 @@ absl::Status Experiment(Args& a) {
     o.encoder.kind = "onnx";
     o.encoder.output_layer = a.Get("onnx-output-layer", "");
     RETURN_IF_ERROR(int_flag("onnx-input-size", &o.encoder.input_size, 1));
+    if (a.Has("onnx-extra-input-sizes")) {
+      const std::string text = a.Get("onnx-extra-input-sizes", "");
+      for (absl::string_view part : absl::StrSplit(text, ',')) {
+        int side = 0;
+        if (!absl::SimpleAtoi(part, &side) || side < 8 || side > 4096)
+          return absl::InvalidArgumentError(absl::StrCat(
+              "--onnx-extra-input-sizes takes input sides in [8, 4096] separated by commas (e.g. 448), got '", text,
+              "'"));
+        o.encoder.extra_input_sizes.push_back(side);
+      }
+      cmd.push_back("--onnx-extra-input-sizes " + text);
+    }
     cmd.push_back("--encoder onnx --onnx-model " + o.encoder.model_path);
     if (!o.encoder.output_layer.empty()) cmd.push_back("--onnx-output-layer " + o.encoder.output_layer);
     if (a.Has("onnx-pooling")) {
