@@ -145,7 +145,7 @@ absl::StatusOr<DecisionConceptsChoice> ChooseDecisionConcepts(
 
 absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
                                                const std::vector<std::string>& names, const std::string& task,
-                                               const EncoderDescription& encoder, const TrainOptions& options) {
+                                               const v1::EncoderInfo& encoder, const TrainOptions& options) {
   if (episodes.empty()) return absl::InvalidArgumentError("no training episodes");
   const int m = static_cast<int>(names.size());
   if (m == 0) return absl::InvalidArgumentError("empty concept set");
@@ -242,14 +242,8 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   cs->set_task(task);
   cs->set_version(1);
   for (const auto& nm : names) cs->add_names(nm);
-  auto* enc = mf.mutable_encoder();
-  enc->set_id(encoder.id);
-  enc->set_version(encoder.version);
-  enc->set_dim(d);
-  enc->set_model_path(encoder.model_path);
-  enc->set_input_size(encoder.input_size);
-  enc->set_output_layer(encoder.output_layer);
-  enc->set_pooling(encoder.pooling);
+  *mf.mutable_encoder() = encoder;
+  mf.mutable_encoder()->set_dim(d);
   ConceptLayerToProto(trained.layer, mf.mutable_concept_layer());
   model::TreeToProto(t, mf.mutable_tree());
   mf.set_history(options.history);

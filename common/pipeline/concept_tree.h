@@ -4,7 +4,8 @@
 // it; it has no gRPC.
 //
 //   std::vector<EpisodeData> eps = ...;   // per skill window: features, labels, skill
-//   ASSIGN_OR_RETURN(v1::ModelFile mf, TrainConceptTree(eps, concepts, encoder, opts));
+//   ASSIGN_OR_RETURN(v1::ModelFile mf, TrainConceptTree(eps, concepts, task,
+//                                                       DescribeEncoder(*enc, spec), opts));
 //   ASSIGN_OR_RETURN(ConceptTreePolicy policy, ConceptTreePolicy::Load(mf));
 //   ASSIGN_OR_RETURN(Eigen::VectorXd c, policy.Concepts(features));
 //   PolicyDecision d = policy.Decide(c, previous_c_or_null);
@@ -78,22 +79,13 @@ struct TrainOptions {
   const std::atomic<bool>* cancel = nullptr;
 };
 
-struct EncoderDescription {
-  std::string id = "classic";
-  std::string version;
-  int dim = 0;
-  std::string model_path;
-  int input_size = 0;
-  std::string output_layer;
-  std::string pooling;
-};
-
-// Trains the concept layer on every frame, computes the concepts the tree trains on (held out
-// per episode by default, TrainOptions::held_out_decision_concepts), builds the tree rows
+// Trains the concept layer on every frame, computes the concepts the tree trains on (in sample
+// by default, the paper's reading; held out per episode with
+// TrainOptions::held_out_decision_concepts), builds the tree rows
 // ([c_{t-1}, c_t] Cartesian rows with history) and fits the tree.
 absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
                                                const std::vector<std::string>& concept_names,
-                                               const std::string& task, const EncoderDescription& encoder,
+                                               const std::string& task, const v1::EncoderInfo& encoder,
                                                const TrainOptions& options);
 
 // Fits only the tree on given concept vectors (e.g. for ablations or a changed depth).

@@ -45,6 +45,7 @@ absl::StatusOr<std::unique_ptr<encoder::Encoder>> EncoderForModel(const v1::Enco
     spec.kind = "onnx";
     spec.model_path = info.model_path();
     spec.input_size = info.input_size();
+    spec.extra_input_sizes.assign(info.extra_input_sizes().begin(), info.extra_input_sizes().end());
     spec.output_layer = info.output_layer();
     if (!info.pooling().empty()) {
       ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(info.pooling()));
@@ -59,6 +60,21 @@ absl::StatusOr<std::unique_ptr<encoder::Encoder>> EncoderForModel(const v1::Enco
     return absl::FailedPreconditionError(
         absl::StrCat("the model expects ", info.dim(), "-d features; encoder gives ", enc->dim()));
   return enc;
+}
+
+v1::EncoderInfo DescribeEncoder(const encoder::Encoder& enc, const encoder::EncoderSpec& spec) {
+  v1::EncoderInfo info;
+  info.set_id(enc.id());
+  info.set_version(enc.version());
+  info.set_dim(enc.dim());
+  if (spec.kind == encoder::kOnnxKind) {
+    info.set_model_path(spec.model_path);
+    info.set_input_size(spec.input_size);
+    for (const int side : spec.extra_input_sizes) info.add_extra_input_sizes(side);
+    info.set_output_layer(enc.output_layer());
+    info.set_pooling(std::string(encoder::PoolingName(spec.pooling)));
+  }
+  return info;
 }
 
 }  // namespace concepttree::pipeline

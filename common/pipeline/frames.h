@@ -3,6 +3,7 @@
 //
 //   ASSIGN_OR_RETURN(PreparedFrame f, PrepareFrame(frame));   // decode + center-crop + resize
 //   ASSIGN_OR_RETURN(auto enc, EncoderForModel(model.encoder()));
+//   v1::EncoderInfo info = DescribeEncoder(*enc, spec);      // what a model file records
 //
 // Thread-safety: pure functions.
 #pragma once
@@ -33,5 +34,9 @@ absl::StatusOr<PreparedFrame> PrepareFrame(const v1::Frame& frame);
 // The encoder described by a model file; FailedPrecondition when this build's encoder of
 // that id has another version than the model was trained with.
 absl::StatusOr<std::unique_ptr<encoder::Encoder>> EncoderForModel(const v1::EncoderInfo& info);
+
+// What a model file records of the encoder its features came from (the inverse of
+// EncoderForModel: EncoderForModel(DescribeEncoder(*enc, spec)) builds the same encoder).
+v1::EncoderInfo DescribeEncoder(const encoder::Encoder& enc, const encoder::EncoderSpec& spec);
 
 }  // namespace concepttree::pipeline

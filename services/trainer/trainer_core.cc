@@ -10,6 +10,7 @@
 #include "common/metrics/episode_metrics.h"
 #include "common/pipeline/concept_tree.h"
 #include "common/pipeline/frames.h"
+#include "common/pipeline/training_data.h"
 #include "common/util/status_macros.h"
 #include "common/util/uuid.h"
 
@@ -24,13 +25,13 @@ bool Terminal(v1::JobState s) {
   return s == v1::JOB_STATE_SUCCEEDED || s == v1::JOB_STATE_FAILED || s == v1::JOB_STATE_CANCELED;
 }
 
-// Frames of one episode with their features and labels, grouped by skill window.
-struct LoadedEpisode {
+}  // namespace
+
+// One stored episode and its frames (with images).
+struct TrainerEngine::LoadedEpisode {
   v1::Episode info;
   std::vector<v1::Frame> frames;
 };
-
-}  // namespace
 
 TrainerEngine::TrainerEngine(TrainerBackend backend) : backend_(std::move(backend)) {
   worker_ = std::thread([this] { Worker(); });
@@ -198,27 +199,16 @@ absl::StatusOr<v1::StartTrainingRequest> TrainerEngine::ResolveTaskDefaults(v1::
   return req;
 }
 
-absl::Status TrainerEngine::Run(Job* job) {
-  auto check_cancel = [&]() -> absl::Status {
-    return job->cancel ? absl::CancelledError("training job canceled") : absl::OkStatus();
-  };
-  auto stage = [&](const std::string& name, int64_t total) {
-    job->stage_start = Now();
-    Update(job, [&](v1::TrainingJob* s) {
-      s->set_stage(name);
-      s->set_step(0);
-      s->set_total_steps(total);
-    });
-  };
+void TrainerEngine::StartStage(Job* job, const std::string& name, int64_t total) {
+  job->stage_start = Now();
+  Update(job, [&](v1::TrainingJob* s) {
+    s->set_stage(name);
+    s->set_step(0);
+    s->set_total_steps(total);
+  });
+}
 
-  // Loading: the task's training defaults, episodes, concept set, frames and labels.
-  ASSIGN_OR_RETURN(const v1::StartTrainingRequest resolved, ResolveTaskDefaults(job->state.request()));
-  const v1::StartTrainingRequest& req = resolved;
-  Update(job, [&](v1::TrainingJob* s) { *s->mutable_request() = resolved; });
-  ASSIGN_OR_RETURN(v1::ConceptSet cs, backend_.get_concept_set(req.task()));
-  std::vector<std::string> names;
-  for (const auto& c : cs.concepts()) names.push_back(c.name());
-  if (names.empty()) return absl::FailedPreconditionError(absl::StrCat("task '", req.task(), "' has an empty concept set"));
+absl::StatusOr<std::vector<v1::Episode>> TrainerEngine::EpisodesToTrainOn(const v1::StartTrainingRequest& req) const {
   std::vector<v1::Episode> episodes;
   if (req.episode_ids_size() > 0) {
     for (const auto& id : req.episode_ids()) {
@@ -233,61 +223,56 @@ absl::Status TrainerEngine::Run(Job* job) {
   }
   if (episodes.empty())
     return absl::FailedPreconditionError(absl::StrCat("no training episodes of task '", req.task(), "' in the store"));
-  stage("loading", static_cast<int64_t>(episodes.size()));
+  return episodes;
+}
+
+absl::StatusOr<std::vector<TrainerEngine::LoadedEpisode>> TrainerEngine::LoadEpisodes(
+    Job* job, const v1::StartTrainingRequest& req, const std::vector<std::string>& names,
+    pipeline::FrameLabels* labels) {
+  ASSIGN_OR_RETURN(const std::vector<v1::Episode> episodes, EpisodesToTrainOn(req));
+  StartStage(job, "loading", static_cast<int64_t>(episodes.size()));
   std::vector<LoadedEpisode> loaded;
-  std::map<int64_t, std::vector<double>> labels;  // frame id -> M labels
   for (size_t i = 0; i < episodes.size(); ++i) {
-    RETURN_IF_ERROR(check_cancel());
+    if (job->cancel) return absl::CancelledError("training job canceled");
     LoadedEpisode le;
     le.info = episodes[i];
     ASSIGN_OR_RETURN(le.frames, backend_.list_frames(episodes[i].episode_id()));
-    ASSIGN_OR_RETURN(std::vector<v1::Label> ls, backend_.list_labels(episodes[i].episode_id(), req.annotator()));
-    std::map<std::string, int> idx;
-    for (size_t k = 0; k < names.size(); ++k) idx[names[k]] = static_cast<int>(k);
-    for (const auto& l : ls) {
-      auto it = idx.find(l.concept_name());
-      if (it == idx.end()) continue;
-      auto& v = labels[l.frame_id()];
-      if (v.empty()) v.assign(names.size(), -1);
-      v[it->second] = l.value();
-    }
+    ASSIGN_OR_RETURN(const std::vector<v1::Label> ls, backend_.list_labels(episodes[i].episode_id(), req.annotator()));
+    pipeline::AddLabels(ls, names, labels);
     loaded.push_back(std::move(le));
     Update(job, [&](v1::TrainingJob* s) { s->set_step(static_cast<int64_t>(i + 1)); });
   }
+  return loaded;
+}
 
-  // Encoding, with the store's feature cache.
-  encoder::EncoderSpec spec;
-  spec.kind = req.encoder();
-  spec.model_path = req.onnx_model_path();
-  spec.output_layer = req.onnx_output_layer();
-  if (!req.onnx_pooling().empty()) {
-    ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(req.onnx_pooling()));
-  }
-  ASSIGN_OR_RETURN(std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(spec));
+absl::StatusOr<pipeline::FrameFeatures> TrainerEngine::EncodeFrames(Job* job, const encoder::Encoder& enc,
+                                                                    const std::vector<LoadedEpisode>& loaded) {
   int64_t total_frames = 0;
   for (const auto& le : loaded) total_frames += static_cast<int64_t>(le.frames.size());
-  stage("encoding", total_frames);
-  std::map<int64_t, std::vector<float>> features;
+  StartStage(job, "encoding", total_frames);
+  pipeline::FrameFeatures features;
   int64_t cached = 0, encoded = 0, done = 0;
   for (const auto& le : loaded) {
-    RETURN_IF_ERROR(check_cancel());
+    if (job->cancel) return absl::CancelledError("training job canceled");
     v1::GetFeaturesRequest gq;
-    gq.set_encoder_id(enc->id());
-    gq.set_encoder_version(enc->version());
+    gq.set_encoder_id(enc.id());
+    gq.set_encoder_version(enc.version());
     for (const auto& f : le.frames) gq.add_frame_ids(f.frame_id());
     ASSIGN_OR_RETURN(v1::GetFeaturesResponse got, backend_.get_features(gq));
     for (const auto& ff : got.features()) {
+      // A cached vector of another dimension (a store written by another build) is encoded again.
+      if (ff.values_size() != enc.dim()) continue;
       features[ff.frame_id()] = std::vector<float>(ff.values().begin(), ff.values().end());
       ++cached;
     }
     v1::PutFeaturesRequest pq;
-    pq.set_encoder_id(enc->id());
-    pq.set_encoder_version(enc->version());
+    pq.set_encoder_id(enc.id());
+    pq.set_encoder_version(enc.version());
     for (const auto& f : le.frames) {
       if (features.count(f.frame_id())) continue;
-      RETURN_IF_ERROR(check_cancel());
+      if (job->cancel) return absl::CancelledError("training job canceled");
       ASSIGN_OR_RETURN(pipeline::PreparedFrame pf, pipeline::PrepareFrame(f));
-      ASSIGN_OR_RETURN(encoder::FeatureVector h, enc->Encode(pf.image));
+      ASSIGN_OR_RETURN(encoder::FeatureVector h, enc.Encode(pf.image));
       auto* ff = pq.add_features();
       ff->set_frame_id(f.frame_id());
       ff->mutable_values()->Add(h.values.begin(), h.values.end());
@@ -304,56 +289,23 @@ absl::Status TrainerEngine::Run(Job* job) {
       s->set_eta_s(done > 0 ? el / done * (total_frames - done) : 0);
     });
   }
+  return features;
+}
 
-  // Episodes -> windows of features and labels; split off validation episodes.
-  auto to_data = [&](const LoadedEpisode& le) -> absl::StatusOr<pipeline::EpisodeData> {
-    pipeline::EpisodeData ed;
-    ed.episode_id = le.info.episode_id();
-    std::map<int, std::vector<const v1::Frame*>> by_step;
-    for (const auto& f : le.frames) by_step[f.has_step() ? f.step() : -1].push_back(&f);
-    for (auto& [step, frames] : by_step) {
-      if (step < 0 || step >= le.info.steps_size())
-        return absl::DataLossError(absl::StrCat("episode '", ed.episode_id, "': ",
-                                                step < 0 ? std::string("a frame outside any skill window")
-                                                         : absl::StrCat("a frame of step ", step),
-                                                " but the episode has ", le.info.steps_size(), " steps"));
-      std::sort(frames.begin(), frames.end(),
-                [](const v1::Frame* a, const v1::Frame* b) { return a->window_index() < b->window_index(); });
-      pipeline::WindowData w;
-      w.skill = le.info.steps(step).skill();
-      const int d = enc->dim();
-      w.features.resize(static_cast<int64_t>(frames.size()), d);
-      w.labels.resize(static_cast<int64_t>(frames.size()), static_cast<int64_t>(names.size()));
-      for (size_t i = 0; i < frames.size(); ++i) {
-        const auto& h = features[frames[i]->frame_id()];
-        for (int j = 0; j < d; ++j) w.features(static_cast<int64_t>(i), j) = h[j];
-        auto lit = labels.find(frames[i]->frame_id());
-        if (lit == labels.end())
-          return absl::FailedPreconditionError(absl::StrCat("frame ", frames[i]->frame_id(), " of episode '",
-                                                            ed.episode_id, "' has no labels from annotator '",
-                                                            req.annotator(), "'"));
-        for (size_t k = 0; k < names.size(); ++k) {
-          if (lit->second[k] < 0)
-            return absl::FailedPreconditionError(absl::StrCat("frame ", frames[i]->frame_id(), " has no label for '",
-                                                              names[k], "'"));
-          w.labels(static_cast<int64_t>(i), static_cast<int64_t>(k)) = lit->second[k];
-        }
-      }
-      ed.windows.push_back(std::move(w));
-    }
-    return ed;
-  };
-  std::vector<pipeline::EpisodeData> train, val;
-  size_t n_val = 0;
-  if (loaded.size() > 1 && req.validation_fraction() > 0)
-    n_val = std::max<size_t>(1, static_cast<size_t>(req.validation_fraction() * static_cast<double>(loaded.size())));
-  for (size_t i = 0; i < loaded.size(); ++i) {
-    ASSIGN_OR_RETURN(pipeline::EpisodeData ed, to_data(loaded[i]));
-    (i + n_val >= loaded.size() ? val : train).push_back(std::move(ed));
+namespace {
+
+absl::StatusOr<encoder::EncoderSpec> EncoderSpecOf(const v1::StartTrainingRequest& req) {
+  encoder::EncoderSpec spec;
+  spec.kind = req.encoder();
+  spec.model_path = req.onnx_model_path();
+  spec.output_layer = req.onnx_output_layer();
+  if (!req.onnx_pooling().empty()) {
+    ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(req.onnx_pooling()));
   }
+  return spec;
+}
 
-  // Concept layer + tree.
-  stage("concept_layer", req.steps());
+pipeline::TrainOptions TrainOptionsOf(const v1::StartTrainingRequest& req) {
   pipeline::TrainOptions opt;
   opt.lambda = req.skill_loss_weight();
   opt.steps = req.steps();
@@ -365,6 +317,39 @@ absl::Status TrainerEngine::Run(Job* job) {
                                    req.decision_concepts() == v1::DECISION_CONCEPTS_CHOOSE;
   opt.choose_decision_concepts = req.decision_concepts() == v1::DECISION_CONCEPTS_CHOOSE;
   opt.seed = req.seed();
+  return opt;
+}
+
+}  // namespace
+
+absl::Status TrainerEngine::Run(Job* job) {
+  // Loading: the task's training defaults, episodes, concept set, frames and labels.
+  ASSIGN_OR_RETURN(const v1::StartTrainingRequest req, ResolveTaskDefaults(job->state.request()));
+  Update(job, [&](v1::TrainingJob* s) { *s->mutable_request() = req; });
+  ASSIGN_OR_RETURN(const v1::ConceptSet cs, backend_.get_concept_set(req.task()));
+  std::vector<std::string> names;
+  for (const auto& c : cs.concepts()) names.push_back(c.name());
+  if (names.empty()) return absl::FailedPreconditionError(absl::StrCat("task '", req.task(), "' has an empty concept set"));
+  pipeline::FrameLabels labels;
+  ASSIGN_OR_RETURN(const std::vector<LoadedEpisode> loaded, LoadEpisodes(job, req, names, &labels));
+
+  // Encoding, with the store's feature cache.
+  ASSIGN_OR_RETURN(const encoder::EncoderSpec spec, EncoderSpecOf(req));
+  ASSIGN_OR_RETURN(const std::unique_ptr<encoder::Encoder> enc, encoder::CreateEncoder(spec));
+  ASSIGN_OR_RETURN(const pipeline::FrameFeatures features, EncodeFrames(job, *enc, loaded));
+
+  // Episodes -> windows of features and labels; the last episodes are the validation split.
+  std::vector<pipeline::EpisodeData> train, val;
+  const size_t n_val = pipeline::ValidationEpisodeCount(loaded.size(), req.validation_fraction());
+  for (size_t i = 0; i < loaded.size(); ++i) {
+    ASSIGN_OR_RETURN(pipeline::EpisodeData ed, pipeline::AssembleEpisode(loaded[i].info, loaded[i].frames, features,
+                                                                         labels, names, enc->dim(), req.annotator()));
+    (i + n_val >= loaded.size() ? val : train).push_back(std::move(ed));
+  }
+
+  // Concept layer + tree.
+  StartStage(job, "concept_layer", req.steps());
+  pipeline::TrainOptions opt = TrainOptionsOf(req);
   opt.cancel = &job->cancel;
   opt.on_progress = [&](const pipeline::TrainStage& ts) {
     if (ts.stage == "concept_layer") {
@@ -375,57 +360,33 @@ absl::Status TrainerEngine::Run(Job* job) {
         s->set_eta_s(ts.step > 0 ? el / ts.step * (ts.total_steps - ts.step) : 0);
       });
     } else if (ts.stage == "tree" && ts.step == 0) {
-      stage("tree", 1);
+      StartStage(job, "tree", 1);
     }
   };
-  pipeline::EncoderDescription ed;
-  ed.id = enc->id();
-  ed.version = enc->version();
-  ed.dim = enc->dim();
-  ed.model_path = req.onnx_model_path();
-  ed.input_size = spec.input_size;
-  ed.output_layer = enc->output_layer();
-  if (spec.kind == "onnx") ed.pooling = std::string(encoder::PoolingName(spec.pooling));
-  ASSIGN_OR_RETURN(v1::ModelFile mf, pipeline::TrainConceptTree(train, names, req.task(), ed, opt));
+  ASSIGN_OR_RETURN(v1::ModelFile mf,
+                   pipeline::TrainConceptTree(train, names, req.task(), pipeline::DescribeEncoder(*enc, spec), opt));
   mf.mutable_concept_set()->set_version(cs.version());
-  RETURN_IF_ERROR(check_cancel());
+  if (job->cancel) return absl::CancelledError("training job canceled");
 
-  // Validation on the held-out episodes' decision frames (paper protocol: the expected
-  // skill is executed after an error, so each step is judged on its own frame).
-  stage("validating", static_cast<int64_t>(val.size()));
+  // Validation on the held-out episodes' decision frames.
+  StartStage(job, "validating", static_cast<int64_t>(val.size()));
   std::map<std::string, double> metrics;
   if (!val.empty()) {
-    ASSIGN_OR_RETURN(pipeline::ConceptTreePolicy pol, pipeline::ConceptTreePolicy::Load(mf));
-    std::vector<double> crs;
-    int64_t correct = 0, total = 0;
-    for (const auto& e : val) {
-      std::vector<int> pred, exp;
-      Eigen::VectorXd prev;
-      for (size_t t = 0; t < e.windows.size(); ++t) {
-        std::vector<float> h(e.windows[t].features.cols());
-        for (int j = 0; j < e.windows[t].features.cols(); ++j) h[j] = static_cast<float>(e.windows[t].features(0, j));
-        ASSIGN_OR_RETURN(Eigen::VectorXd c, pol.Concepts(h));
-        ASSIGN_OR_RETURN(pipeline::PolicyDecision d, pol.Decide(c, t == 0 ? nullptr : &prev));
-        pred.push_back(d.skill_index);
-        exp.push_back(pol.tree().ClassIndex(e.windows[t].skill));  // -1: a skill the tree never saw
-        correct += d.skill == e.windows[t].skill;
-        ++total;
-        prev = c;
-      }
-      ASSIGN_OR_RETURN(double cr, metrics::CompletionRate(pred, exp));
-      crs.push_back(cr);
-    }
-    double mean = 0;
-    for (double v : crs) mean += v;
-    metrics["val_completion_rate"] = mean / static_cast<double>(crs.size());
-    metrics["val_step_accuracy"] = static_cast<double>(correct) / static_cast<double>(total);
-    metrics["val_episodes"] = static_cast<double>(val.size());
+    ASSIGN_OR_RETURN(const pipeline::ConceptTreePolicy pol, pipeline::ConceptTreePolicy::Load(mf));
+    ASSIGN_OR_RETURN(const pipeline::DecisionFrameScore score, pipeline::ScoreOnDecisionFrames(pol, val));
+    metrics["val_completion_rate"] = score.completion_rate;
+    metrics["val_step_accuracy"] = score.step_accuracy;
+    metrics["val_episodes"] = score.episodes;
   }
   metrics["train_episodes"] = static_cast<double>(train.size());
   metrics["tree_nodes"] = mf.tree().feature_size();
   for (const auto& [k, v] : metrics) (*mf.mutable_training()->mutable_metrics())[k] = v;
+  return Register(job, req, mf, metrics);
+}
 
-  stage("registering", 1);
+absl::Status TrainerEngine::Register(Job* job, const v1::StartTrainingRequest& req, const v1::ModelFile& mf,
+                                     const std::map<std::string, double>& metrics) {
+  StartStage(job, "registering", 1);
   v1::PutModelRequest pm;
   pm.mutable_info()->set_task(req.task());
   pm.mutable_info()->set_job_id(job->state.job_id());

@@ -22,6 +22,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/encoder/encoder.h"
+#include "common/pipeline/training_data.h"
 #include "concepttree/v1/store.pb.h"
 #include "concepttree/v1/trainer.pb.h"
 
@@ -68,8 +70,21 @@ class TrainerEngine {
     int64_t version = 0;  // bumps on every update
     double stage_start = 0;
   };
+  struct LoadedEpisode;
   void Worker();
+  // One job from its request to a registered model: load, encode (with the store's feature
+  // cache), assemble, train, score the validation episodes, register.
   absl::Status Run(Job* job);
+  void StartStage(Job* job, const std::string& name, int64_t total);
+  // The request's episodes, or the task's training split.
+  absl::StatusOr<std::vector<v1::Episode>> EpisodesToTrainOn(const v1::StartTrainingRequest& req) const;
+  absl::StatusOr<std::vector<LoadedEpisode>> LoadEpisodes(Job* job, const v1::StartTrainingRequest& req,
+                                                          const std::vector<std::string>& names,
+                                                          pipeline::FrameLabels* labels);
+  absl::StatusOr<pipeline::FrameFeatures> EncodeFrames(Job* job, const encoder::Encoder& enc,
+                                                       const std::vector<LoadedEpisode>& loaded);
+  absl::Status Register(Job* job, const v1::StartTrainingRequest& req, const v1::ModelFile& mf,
+                        const std::map<std::string, double>& metrics);
   // The request with an unset skill_loss_weight / max_depth taken from the task's skill
   // library (training_defaults), else 0.1 / 7.
   absl::StatusOr<v1::StartTrainingRequest> ResolveTaskDefaults(v1::StartTrainingRequest req) const;

@@ -167,16 +167,12 @@ absl::StatusOr<v1::ModelFile> TrainOnTheCell() {
     }
     ep.windows.push_back(std::move(w));
   }
-  pipeline::EncoderDescription ed;
-  ed.id = enc->id();
-  ed.version = enc->version();
-  ed.dim = enc->dim();
   pipeline::TrainOptions to;
   to.lambda = spec.skill_loss_weight;
   to.steps = 300;
   to.history = true;
   to.seed = 0;
-  return pipeline::TrainConceptTree({ep}, spec.concepts, kTask, ed, to);
+  return pipeline::TrainConceptTree({ep}, spec.concepts, kTask, pipeline::DescribeEncoder(*enc, {}), to);
 }
 
 // ---- the fixture: one stack and one simulated controller per test process ----

@@ -4,6 +4,7 @@
 #include <random>
 
 #include "common/model/model_file.h"
+#include "common/pipeline/training_data.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -59,11 +60,11 @@ struct Toy {
   }
 };
 
-EncoderDescription TestEncoder() {
-  EncoderDescription e;
-  e.id = "test";
-  e.version = "1";
-  e.dim = 32;
+v1::EncoderInfo TestEncoder() {
+  v1::EncoderInfo e;
+  e.set_id("test");
+  e.set_version("1");
+  e.set_dim(32);
   return e;
 }
 
@@ -109,6 +110,37 @@ TEST(ConceptTree, HistoryResolvesAliasedStepsAndRoundTrips) {
   EXPECT_EQ(correct, total) << "the history tree must separate the aliased steps";
   EXPECT_EQ(policy->FeatureIndex("door_open", true), 0);
   EXPECT_EQ(policy->FeatureIndex("door_open", false), 3);
+}
+
+TEST(ConceptTree, ScoreOnDecisionFramesJudgesEveryStepOnItsFirstFrame) {
+  Toy toy;
+  TrainOptions opt;
+  opt.steps = 400;
+  opt.learning_rate = 1e-2;
+  opt.history = true;
+  auto mf = TrainConceptTree({toy.Episode(1, 10), toy.Episode(2, 10), toy.Episode(3, 10)}, toy.concepts, "toy",
+                             TestEncoder(), opt);
+  ASSERT_TRUE(mf.ok()) << mf.status();
+  auto policy = ConceptTreePolicy::Load(*mf);
+  ASSERT_TRUE(policy.ok()) << policy.status();
+  auto score = ScoreOnDecisionFrames(*policy, {toy.Episode(4, 3), toy.Episode(5, 3)});
+  ASSERT_TRUE(score.ok()) << score.status();
+  EXPECT_EQ(score->episodes, 2);
+  EXPECT_DOUBLE_EQ(score->completion_rate, 1.0);
+  EXPECT_DOUBLE_EQ(score->step_accuracy, 1.0);
+
+  // An episode whose second step expects a skill the tree never saw: its prefix stops there.
+  EpisodeData odd = toy.Episode(6, 3);
+  odd.windows[1].skill = "wave(hand)";
+  score = ScoreOnDecisionFrames(*policy, {odd});
+  ASSERT_TRUE(score.ok()) << score.status();
+  EXPECT_NEAR(score->completion_rate, 1.0 / 6.0, 1e-12);
+  EXPECT_NEAR(score->step_accuracy, 5.0 / 6.0, 1e-12);
+
+  EXPECT_FALSE(ScoreOnDecisionFrames(*policy, {}).ok());
+  EpisodeData empty = toy.Episode(7, 3);
+  empty.windows[2].features.resize(0, 32);
+  EXPECT_THAT(ScoreOnDecisionFrames(*policy, {empty}).status().message(), HasSubstr("step 2 has no frames"));
 }
 
 TEST(ConceptTree, WithoutHistoryAliasedStepsCollide) {

@@ -50,10 +50,10 @@ class Fixture {
     opt.steps = 400;
     opt.learning_rate = 1e-2;
     opt.history = true;
-    pipeline::EncoderDescription enc;
-    enc.id = "test";
-    enc.version = "1";
-    enc.dim = 16;
+    v1::EncoderInfo enc;
+    enc.set_id("test");
+    enc.set_version("1");
+    enc.set_dim(16);
     auto mf = pipeline::TrainConceptTree(eps, kConcepts, "toy", enc, opt);
     EXPECT_TRUE(mf.ok()) << mf.status();
     model_.mutable_info()->set_model_version("toy-1");
