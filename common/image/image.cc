@@ -20,6 +20,7 @@ namespace {
 struct HeaderInfo {
   int width = 0;
   int height = 0;
+  int bits_per_sample = 0;  // PNG IHDR bit depth, JPEG frame-header precision
 };
 
 uint32_t ReadBe16(const unsigned char* p) {
@@ -76,6 +77,7 @@ absl::StatusOr<HeaderInfo> CheckPngStructure(std::string_view data) {
     if (first) {
       info.width = static_cast<int>(std::min<uint32_t>(ReadBe32(p + pos + 8), 0x7fffffff));
       info.height = static_cast<int>(std::min<uint32_t>(ReadBe32(p + pos + 12), 0x7fffffff));
+      info.bits_per_sample = p[pos + 16];
       first = false;
     }
     if (type == "IEND") return info;
@@ -147,6 +149,7 @@ absl::StatusOr<HeaderInfo> CheckJpegStructure(std::string_view data) {
             "JPEG data is corrupt: frame header 0xFF%02X is only %d bytes", marker,
             length));
       }
+      info.bits_per_sample = p[pos + 2];
       info.height = static_cast<int>(ReadBe16(p + pos + 3));
       info.width = static_cast<int>(ReadBe16(p + pos + 5));
       have_sof = true;
@@ -252,6 +255,12 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view encoded,
     return absl::InvalidArgumentError(absl::StrFormat(
         "%s header declares an empty image (%dx%d)", name, header.width, header.height));
   }
+  if (header.bits_per_sample < 1 || header.bits_per_sample > 8) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s header declares %d-bit samples (%dx%d); only 8-bit images (or palette / grey "
+        "images of fewer bits) are accepted",
+        name, header.bits_per_sample, header.width, header.height));
+  }
   const int64_t pixels = int64_t{header.width} * header.height;
   if (options.max_pixels > 0 && pixels > options.max_pixels) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -277,13 +286,9 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view encoded,
         name, encoded.size(), header.width, header.height));
   }
 
-  if (decoded.depth() == CV_16U) {
-    cv::Mat eight;
-    decoded.convertTo(eight, CV_8U, 1.0 / 257.0);
-    decoded = std::move(eight);
-  } else if (decoded.depth() != CV_8U) {
+  if (decoded.depth() != CV_8U) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "%s image has unsupported sample type %s; expected 8- or 16-bit", name,
+        "%s image has unsupported sample type %s; expected 8-bit", name,
         cv::typeToString(decoded.type())));
   }
 
@@ -315,10 +320,15 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view encoded,
 }
 
 absl::StatusOr<cv::Mat> FromRawRgb8(std::string_view pixels, int width, int height,
-                                    int channels) {
+                                    int channels, int64_t max_pixels) {
   if (width <= 0 || height <= 0) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "raw image dimensions must be positive, got width=%d height=%d", width, height));
+  }
+  if (max_pixels > 0 && int64_t{width} * height > max_pixels) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "raw image is %dx%d = %d pixels, more than the limit of %d", width, height,
+        int64_t{width} * height, max_pixels));
   }
   if (channels != 3) {
     return absl::InvalidArgumentError(absl::StrFormat(

@@ -18,8 +18,9 @@
 // DecodeOptions::channel_policy: by default grayscale is replicated to R=G=B
 // and an alpha channel is dropped (not composited); kRejectNonRgb turns both
 // into InvalidArgument. Raw pixel buffers (FromRawRgb8) must be 3-channel.
-// 16-bit PNGs are scaled to 8 bits. EXIF orientation is not applied (camera
-// frames are stored as captured).
+// Only samples of at most 8 bits are accepted (a 16-bit PNG or a 12-bit JPEG is refused from its header,
+// before any pixel is decoded), and at most kDefaultMaxPixels pixels unless the caller
+// allows more. EXIF orientation is not applied (camera frames are stored as captured).
 //
 // Thread-safety: all functions are free functions without shared state and may
 // be called concurrently; a cv::Mat argument must not be written concurrently.
@@ -56,28 +57,35 @@ enum class ChannelPolicy {
   kRejectNonRgb,
 };
 
+// 4 megapixels: the largest camera frame accepted by default (a 2560x1440 frame is 3.7 MP).
+// Decoding one costs at most 12 MB of pixels.
+inline constexpr int64_t kDefaultMaxPixels = int64_t{4} * 1000 * 1000;
+
 struct DecodeOptions {
   ChannelPolicy channel_policy = ChannelPolicy::kConvertToRgb;
   // Refuse images whose header declares more pixels than this (protects the
   // services from decompression bombs). 0 disables the check.
-  int64_t max_pixels = int64_t{100} * 1000 * 1000;
+  int64_t max_pixels = kDefaultMaxPixels;
 };
 
 // Decodes PNG or JPEG bytes into an owned CV_8UC3 RGB mat.
 // Fails with InvalidArgument on: empty input, a format other than PNG/JPEG,
 // a truncated stream (missing PNG IEND / JPEG EOI, chunk running past the end),
-// data the codec cannot decode, a non-RGB image under kRejectNonRgb, or more
-// than max_pixels. The message names the problem and the offending values.
+// a header declaring samples other than 8 bits, data the codec cannot decode, a
+// non-RGB image under kRejectNonRgb, or more than max_pixels (both header checks
+// come before decoding). The message names the problem and the offending values.
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view encoded,
                                     const DecodeOptions& options = {});
 absl::StatusOr<cv::Mat> DecodeImage(const std::vector<uint8_t>& encoded,
                                     const DecodeOptions& options = {});
 
 // Wraps a raw interleaved RGB8 buffer (row-major, no row padding) as an owned
-// CV_8UC3 RGB mat (the bytes are copied). channels must be 3 and
-// pixels.size() must equal width*height*channels; otherwise InvalidArgument.
+// CV_8UC3 RGB mat (the bytes are copied). channels must be 3, width*height at most
+// max_pixels and pixels.size() must equal width*height*channels; otherwise
+// InvalidArgument.
 absl::StatusOr<cv::Mat> FromRawRgb8(std::string_view pixels, int width,
-                                    int height, int channels);
+                                    int height, int channels,
+                                    int64_t max_pixels = kDefaultMaxPixels);
 
 // Ok iff `rgb` is a non-empty CV_8UC3 mat. `what` names the argument in the
 // error message ("frame", "image 3 of batch").

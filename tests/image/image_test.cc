@@ -161,12 +161,33 @@ TEST(ImageDecode, AlphaIsDroppedByDefaultAndRejectedOnRequest) {
   EXPECT_THAT(strict.status().message(), AllOf(HasSubstr("4 channel"), HasSubstr("alpha")));
 }
 
-TEST(ImageDecode, SixteenBitPngIsScaledToEightBits) {
+TEST(ImageDecode, SixteenBitPngIsRefusedFromItsHeader) {
   cv::Mat bgr16(3, 3, CV_16UC3, cv::Scalar(0, 257 * 100, 65535));
   absl::StatusOr<cv::Mat> rgb = DecodeImage(OpenCvEncode(bgr16, ".png"));
-  ASSERT_TRUE(rgb.ok()) << rgb.status();
-  ASSERT_EQ(rgb->type(), CV_8UC3);
-  EXPECT_EQ(rgb->at<cv::Vec3b>(0, 0), cv::Vec3b(255, 100, 0));
+  ASSERT_FALSE(rgb.ok());
+  EXPECT_EQ(rgb.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(rgb.status().message(), AllOf(HasSubstr("16-bit samples"), HasSubstr("3x3"), HasSubstr("only 8-bit")));
+}
+
+// The bomb: a small PNG whose header declares 10000x10000 16-bit RGB. Refused from the
+// header (its IDAT is never inflated), whichever of the two limits a caller relaxes.
+TEST(ImageDecode, DeclaredBombIsRefusedBeforeDecoding) {
+  std::string png = OpenCvEncode(cv::Mat(2, 2, CV_16UC3, cv::Scalar(1, 2, 3)), ".png");
+  const auto put32 = [&](size_t at, uint32_t v) {
+    for (int k = 0; k < 4; ++k) png[at + k] = static_cast<char>((v >> (24 - 8 * k)) & 0xFF);
+  };
+  put32(16, 10000);  // IHDR width (signature 8 + length 4 + type 4)
+  put32(20, 10000);  // IHDR height
+  absl::StatusOr<cv::Mat> r = DecodeImage(png);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.status().message(), HasSubstr("16-bit samples (10000x10000)"));
+  std::string eight = OpenCvEncode(cv::Mat(2, 2, CV_8UC3, cv::Scalar(1, 2, 3)), ".png");
+  png.swap(eight);
+  put32(16, 10000);
+  put32(20, 10000);
+  r = DecodeImage(png);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.status().message(), AllOf(HasSubstr("10000x10000 = 100000000 pixels"), HasSubstr("4000000")));
 }
 
 TEST(ImageDecode, EmptyInputIsRejected) {
@@ -251,6 +272,10 @@ TEST(ImageDecode, OversizedImageIsRejectedBeforeDecoding) {
   ASSERT_FALSE(r.ok());
   EXPECT_THAT(r.status().message(), AllOf(HasSubstr("40x30"), HasSubstr("1200"), HasSubstr("1000")));
   EXPECT_TRUE(DecodeImage(png, {.max_pixels = 1200}).ok());
+  EXPECT_EQ(DecodeOptions{}.max_pixels, 4000000);
+  EXPECT_THAT(FromRawRgb8(std::string(1200 * 3, '\0'), 40, 30, 3, 1000).status().message(),
+              HasSubstr("40x30 = 1200 pixels, more than the limit of 1000"));
+  EXPECT_TRUE(FromRawRgb8(std::string(1200 * 3, '\0'), 40, 30, 3, 1200).ok());
 }
 
 // ---------------------------------------------------------------- raw pixels
