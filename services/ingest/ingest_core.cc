@@ -3,15 +3,11 @@
 #include "absl/strings/str_cat.h"
 #include "common/image/image.h"
 #include "common/pipeline/frames.h"
+#include "common/util/identifier.h"
 #include "common/util/status_macros.h"
 #include "services/common/timestamp.h"
 
 namespace concepttree::services {
-namespace {
-
-
-}  // namespace
-
 IngestEngine::IngestEngine(IngestOptions options, PersistFn persist)
     : options_(options), persist_(std::move(persist)) {
   writer_ = std::thread([this] { Writer(); });
@@ -37,14 +33,42 @@ IngestEngine::StreamState& IngestEngine::State(const std::string& robot, const s
   return s;
 }
 
-absl::Status IngestEngine::Accept(const v1::Frame& in) {
+absl::Status IngestEngine::CheckStreamOrder(const v1::Frame& in, const std::string& camera,
+                                            const StreamCursor& cursor) const {
+  if (cursor.started && (in.robot_id() != cursor.robot || camera != cursor.camera))
+    return absl::InvalidArgumentError(absl::StrCat("frame ", in.sequence(), " names ", in.robot_id(), "/", camera,
+                                                   " but this stream is ", cursor.robot, "/", cursor.camera));
+  if (in.sequence() < 0)
+    return absl::InvalidArgumentError(absl::StrCat("frame of ", in.robot_id(), "/", camera, " has negative sequence ",
+                                                   in.sequence()));
+  if (!cursor.started) return absl::OkStatus();
+  if (in.sequence() <= cursor.last_sequence)
+    return absl::InvalidArgumentError(absl::StrCat("frame ", in.sequence(), " of ", in.robot_id(), "/", camera,
+                                                   " does not follow the stream's last sequence ",
+                                                   cursor.last_sequence));
+  if (in.sequence() - cursor.last_sequence > options_.max_sequence_gap)
+    return absl::InvalidArgumentError(absl::StrCat("frame ", in.sequence(), " of ", in.robot_id(), "/", camera,
+                                                   " is more than ", options_.max_sequence_gap,
+                                                   " ahead of the stream's last sequence ", cursor.last_sequence));
+  return absl::OkStatus();
+}
+
+absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   const std::string camera = in.camera_id().empty() ? "side" : in.camera_id();
-  if (in.robot_id().empty()) return absl::InvalidArgumentError("frame has no robot_id");
+  RETURN_IF_ERROR(util::CheckIdentifier("frame robot_id", in.robot_id()));
+  RETURN_IF_ERROR(util::CheckIdentifier("frame camera_id", camera));
+  if (!in.episode_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("frame episode_id", in.episode_id()));
   {
     std::lock_guard<std::mutex> lock(mu_);
     auto& st = State(in.robot_id(), camera);
     st.stats.set_received(st.stats.received() + 1);
     st.stats.set_open(true);
+    const absl::Status order = CheckStreamOrder(in, camera, cursor);
+    if (!order.ok()) {
+      st.stats.set_invalid(st.stats.invalid() + 1);
+      st.stats.set_dropped(st.stats.dropped() + 1);
+      return order;
+    }
   }
   auto prepared = pipeline::PrepareFrame(in);
   if (!prepared.ok()) {
@@ -72,11 +96,13 @@ absl::Status IngestEngine::Accept(const v1::Frame& in) {
 
   std::unique_lock<std::mutex> lock(mu_);
   auto& st = State(f.robot_id(), camera);
-  if (!st.has_latest || f.sequence() >= st.latest.sequence()) {
-    st.latest = f;
-    st.latest_at = now;
-    st.has_latest = true;
-  }
+  cursor.robot = f.robot_id();
+  cursor.camera = camera;
+  cursor.last_sequence = f.sequence();
+  cursor.started = true;
+  st.latest = f;
+  st.latest_at = now;
+  st.has_latest = true;
   if (!options_.persist) return absl::OkStatus();
   if (f.episode_id().empty() && !options_.persist_untagged) return absl::OkStatus();
   // Back-pressure: wait a little for the writer, then drop the oldest queued frame.

@@ -21,6 +21,7 @@
 #include <thread>
 
 #include "absl/status/statusor.h"
+#include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/ingest.pb.h"
 
 namespace concepttree::services {
@@ -33,6 +34,19 @@ struct IngestOptions {
   // skill plays past its window). Off: those are kept only as the latest frame, so the
   // store holds what training uses, each skill's window.
   bool persist_untagged = false;
+  // A frame more than this far ahead of its stream's last sequence is refused (a forged
+  // 2^63-1 would otherwise hold the "latest" slot against every real frame).
+  int64_t max_sequence_gap = 100000;
+};
+
+// One camera stream as the ingest sees it: the robot and camera its first frame named and the
+// last sequence it accepted. Every frame of a stream must name the same robot and camera and
+// carry a sequence above the last (by at most IngestOptions::max_sequence_gap); a new stream
+// (a restarted camera) starts again from any sequence >= 0.
+struct StreamCursor {
+  std::string robot, camera;
+  int64_t last_sequence = -1;
+  bool started = false;
 };
 
 class IngestEngine {
@@ -41,9 +55,11 @@ class IngestEngine {
   IngestEngine(IngestOptions options, PersistFn persist);
   ~IngestEngine();
 
-  // Validates and preprocesses one frame of a stream; InvalidArgument for a bad frame
-  // (the stream goes on; the frame counts as invalid).
-  absl::Status Accept(const v1::Frame& frame);
+  // Validates and preprocesses one frame of the stream `cursor` follows; InvalidArgument for a
+  // bad frame (the stream goes on; the frame counts as invalid): bad ids, a frame of another
+  // robot or camera than the stream's, a sequence that does not increase or jumps too far,
+  // an undecodable or oversized image. The stream's accepted frames become the latest frame.
+  absl::Status Accept(const v1::Frame& frame, StreamCursor& cursor);
   void CloseStream(const std::string& robot, const std::string& camera);
 
   absl::StatusOr<v1::Frame> Latest(const std::string& robot, const std::string& camera, int64_t max_age_ms,
@@ -65,6 +81,7 @@ class IngestEngine {
     double latency_sum_ms = 0;
   };
   void Writer();
+  absl::Status CheckStreamOrder(const v1::Frame& in, const std::string& camera, const StreamCursor& cursor) const;
   StreamState& State(const std::string& robot, const std::string& camera);
 
   IngestOptions options_;

@@ -1,5 +1,7 @@
 #include "services/ingest/ingest_service.h"
 
+#include "absl/strings/str_cat.h"
+#include "services/common/log_fields.h"
 #include "services/common/server.h"
 
 namespace concepttree::services {
@@ -7,26 +9,30 @@ namespace concepttree::services {
 grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::ServerReader<v1::Frame>* reader,
                                              v1::StreamStats* out) {
   v1::Frame f;
-  std::string robot, camera;
+  StreamCursor cursor;
+  int64_t frames = 0;
   while (reader->Read(&f)) {
-    if (robot.empty()) {
-      robot = f.robot_id();
-      camera = f.camera_id().empty() ? "side" : f.camera_id();
-    }
+    ++frames;
     // A bad frame is counted and skipped; the camera stream goes on.
-    const absl::Status s = engine_->Accept(f);
-    if (!s.ok()) LogLine("ingest", "\"event\":\"invalid_frame\",\"error\":\"" + std::string(s.message()).substr(0, 200) + "\"");
+    const absl::Status s = engine_->Accept(f, cursor);
+    if (!s.ok())
+      LogLine("ingest", LogFields({{"event", "invalid_frame"}, {"error", std::string(s.message()).substr(0, 300)}}));
     if (ctx->IsCancelled()) break;
   }
-  if (robot.empty()) return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "stream carried no frames");
-  engine_->CloseStream(robot, camera);
-  *out = engine_->Stats(robot, camera);
+  if (frames == 0) return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "stream carried no frames");
+  if (!cursor.started)
+    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                        absl::StrCat("none of the stream's ", frames, " frames was valid (see the ingest log)"));
+  engine_->CloseStream(cursor.robot, cursor.camera);
+  *out = engine_->Stats(cursor.robot, cursor.camera);
   return grpc::Status::OK;
 }
 
 grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest* req,
                                                v1::Frame* out) {
   if (req->robot_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("robot_id is required"));
+  if (req->max_age_ms() < 0 || req->min_sequence() < 0)
+    return ToGrpcStatus(absl::InvalidArgumentError("max_age_ms and min_sequence must not be negative"));
   auto f = engine_->Latest(req->robot_id(), req->camera_id(), req->max_age_ms(), req->min_sequence());
   if (!f.ok()) return ToGrpcStatus(f.status());
   *out = std::move(*f);

@@ -1,5 +1,6 @@
 // Ingest: validation, preprocessing, latest frame, back-pressure with drop counting.
 #include <atomic>
+#include <cstdint>
 #include <chrono>
 #include <thread>
 
@@ -8,6 +9,7 @@
 #include "common/image/image.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "services/common/log_fields.h"
 #include "services/ingest/ingest_core.h"
 
 namespace concepttree::services {
@@ -32,7 +34,8 @@ TEST(IngestEngine, PreprocessesKeepsLatestAndStoresEverythingWhenTheStoreKeepsUp
     out.set_frame_id(1000 + f.sequence());
     return absl::StatusOr<v1::Frame>(out);
   });
-  for (int i = 1; i <= 5; ++i) ASSERT_TRUE(engine.Accept(CameraFrame(i)).ok());
+  StreamCursor stream;
+  for (int i = 1; i <= 5; ++i) ASSERT_TRUE(engine.Accept(CameraFrame(i), stream).ok());
   engine.Stop();  // drains the queue
   auto latest = engine.Latest("panda-1", "side", 0, 0);
   ASSERT_TRUE(latest.ok()) << latest.status();
@@ -54,7 +57,8 @@ TEST(IngestEngine, BackPressureDropsTheOldestWhenTheStoreLags) {
     std::this_thread::sleep_for(std::chrono::milliseconds(60));  // a lagging store
     return absl::StatusOr<v1::Frame>(f);
   });
-  for (int i = 1; i <= 12; ++i) ASSERT_TRUE(engine.Accept(CameraFrame(i, 320, 240)).ok());
+  StreamCursor stream;
+  for (int i = 1; i <= 12; ++i) ASSERT_TRUE(engine.Accept(CameraFrame(i, 320, 240), stream).ok());
   // The latest frame for decisions is never held back by the store.
   auto latest = engine.Latest("panda-1", "side", 0, 0);
   ASSERT_TRUE(latest.ok());
@@ -71,21 +75,72 @@ TEST(IngestEngine, InvalidFramesAreCountedAndNamed) {
   IngestEngine engine({}, [](const v1::Frame& f) { return absl::StatusOr<v1::Frame>(f); });
   v1::Frame bad = CameraFrame(1);
   bad.set_image(bad.image().substr(0, 100));  // truncated JPEG
-  const absl::Status s = engine.Accept(bad);
+  StreamCursor stream;
+  const absl::Status s = engine.Accept(bad, stream);
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(s.message()), ::testing::HasSubstr("frame 1 of panda-1/side"));
   v1::Frame no_robot = CameraFrame(2);
   no_robot.clear_robot_id();
-  EXPECT_FALSE(engine.Accept(no_robot).ok());
+  EXPECT_FALSE(engine.Accept(no_robot, stream).ok());
   EXPECT_EQ(engine.Stats("panda-1", "side").invalid(), 1);
   EXPECT_EQ(engine.Latest("panda-1", "side", 0, 0).status().code(), absl::StatusCode::kNotFound);
-  ASSERT_TRUE(engine.Accept(CameraFrame(3)).ok());
+  ASSERT_TRUE(engine.Accept(CameraFrame(3), stream).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(30));
   EXPECT_EQ(engine.Latest("panda-1", "side", 10, 0).status().code(), absl::StatusCode::kFailedPrecondition)
       << "older than max_age";
   EXPECT_EQ(engine.Latest("panda-1", "side", 0, 4).status().code(), absl::StatusCode::kUnavailable)
       << "not yet the wanted sequence";
   engine.Stop();
+}
+
+TEST(IngestEngine, AStreamKeepsItsRobotAndIncreasingSequences) {
+  IngestEngine engine({.persist = false, .max_sequence_gap = 1000}, [](const v1::Frame& f) { return absl::StatusOr<v1::Frame>(f); });
+  StreamCursor stream;
+  ASSERT_TRUE(engine.Accept(CameraFrame(10, 320, 240), stream).ok());
+  // A frame naming another robot inside panda-1's stream.
+  v1::Frame other = CameraFrame(11, 320, 240);
+  other.set_robot_id("panda-2");
+  absl::Status s = engine.Accept(other, stream);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), ::testing::HasSubstr("names panda-2/side but this stream is panda-1/side"));
+  EXPECT_EQ(engine.Latest("panda-2", "side", 0, 0).status().code(), absl::StatusCode::kNotFound);
+  // Replayed, out of order, and a forged jump to 2^63-1.
+  EXPECT_THAT(std::string(engine.Accept(CameraFrame(10, 320, 240), stream).message()),
+              ::testing::HasSubstr("does not follow the stream's last sequence 10"));
+  EXPECT_THAT(std::string(engine.Accept(CameraFrame(INT64_MAX, 320, 240), stream).message()),
+              ::testing::HasSubstr("more than 1000 ahead"));
+  EXPECT_THAT(std::string(engine.Accept(CameraFrame(-5, 320, 240), stream).message()),
+              ::testing::HasSubstr("negative sequence"));
+  EXPECT_EQ(engine.Latest("panda-1", "side", 0, 0)->sequence(), 10);
+  EXPECT_EQ(engine.Stats("panda-1", "side").invalid(), 3);
+  ASSERT_TRUE(engine.Accept(CameraFrame(12, 320, 240), stream).ok());
+  // The camera restarts: a new stream may begin lower, and its frames are the latest.
+  StreamCursor restarted;
+  ASSERT_TRUE(engine.Accept(CameraFrame(0, 320, 240), restarted).ok());
+  EXPECT_EQ(engine.Latest("panda-1", "side", 0, 0)->sequence(), 0);
+  engine.Stop();
+}
+
+TEST(IngestEngine, IdsThatCouldForgeLogLinesOrPathsAreRefused) {
+  IngestEngine engine({.persist = false}, [](const v1::Frame& f) { return absl::StatusOr<v1::Frame>(f); });
+  StreamCursor stream;
+  v1::Frame f = CameraFrame(1, 320, 240);
+  f.set_robot_id("panda-1\n{\"event\":\"estop_reset\"}");
+  EXPECT_THAT(std::string(engine.Accept(f, stream).message()), ::testing::HasSubstr("frame robot_id has character 10"));
+  f = CameraFrame(1, 320, 240);
+  f.set_camera_id("../side");
+  EXPECT_THAT(std::string(engine.Accept(f, stream).message()), ::testing::HasSubstr("frame camera_id has character 47"));
+  f = CameraFrame(1, 320, 240);
+  f.set_episode_id(std::string(65, 'e'));
+  EXPECT_THAT(std::string(engine.Accept(f, stream).message()), ::testing::HasSubstr("frame episode_id is 65 characters"));
+  EXPECT_FALSE(stream.started);
+  engine.Stop();
+}
+
+TEST(LogFields, InvalidUtf8IsReplacedNotThrown) {
+  std::string line;
+  EXPECT_NO_THROW(line = LogFields({{"error", std::string("bad \xff\xfe bytes")}}));
+  EXPECT_THAT(line, ::testing::HasSubstr("\"error\":\"bad"));
 }
 
 }  // namespace
