@@ -138,16 +138,17 @@ std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step) {
   if (!frame.ok()) return EpisodeOutcome{absl::StrCat("step ", step, ": ", frame.status().message())};
   out.set_frame_id(frame->frame_id());
   out.set_frame_sequence(frame->sequence());
-  // 3. The decision.
+  // 3. The decision; the frame's age is taken now, before any wait for an operator's verdict.
   if (chooser_->wants_decision())
     if (absl::Status s = Decide(*frame, expected, &out); !s.ok())
       return EpisodeOutcome{absl::StrCat("step ", step, ": ", s.message())};
+  out.set_frame_age_ms(AgeMs(frame->receive_time().seconds() ? frame->receive_time() : frame->capture_time()));
   // 4. The skill to execute.
   auto skill = chooser_->Choose(expected, &out);
   if (!skill.ok()) return end_with(std::string(skill.status().message()));
   out.set_executed_skill(*skill);
   // 5. Checks before anything moves.
-  if (const std::string reject = CheckBeforeSending(*skill, *frame, &out); !reject.empty()) {
+  if (const std::string reject = CheckBeforeSending(*skill, &out); !reject.empty()) {
     RecordRejection(*skill, reject, &out);
     return end_with(reject);
   }
@@ -250,7 +251,7 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   return absl::OkStatus();
 }
 
-std::string EpisodeRunner::CheckBeforeSending(const std::string& skill, const v1::Frame& frame, v1::StepOutcome* out) {
+std::string EpisodeRunner::CheckBeforeSending(const std::string& skill, v1::StepOutcome* out) {
   std::string reject;
   if (!e_->library_skills.count(skill)) {
     reject = absl::StrCat("skill '", skill, "' is not in the skill library of task '", e_->task, "'; not sent");
@@ -261,8 +262,7 @@ std::string EpisodeRunner::CheckBeforeSending(const std::string& skill, const v1
       reject = absl::StrCat("skill '", skill, "' is not among the skills the controller of robot '", e_->robot_id,
                             "' registered; not sent");
   }
-  const double age = AgeMs(frame.receive_time().seconds() ? frame.receive_time() : frame.capture_time());
-  out->set_frame_age_ms(age);
+  const double age = out->frame_age_ms();
   if (reject.empty() && chooser_->checks_frame_age() && age > e_->max_frame_age_ms)
     reject = absl::StrCat("decision frame is ", static_cast<int64_t>(age), " ms old (limit ", e_->max_frame_age_ms,
                           " ms); not sent");

@@ -59,7 +59,9 @@ class EpisodeRunner {
   absl::StatusOr<v1::Frame> FetchFrame();
   absl::Status Decide(const v1::Frame& frame, const std::string& expected, v1::StepOutcome* out);
   // Why `skill` must not be sent ("" = send it).
-  std::string CheckBeforeSending(const std::string& skill, const v1::Frame& frame, v1::StepOutcome* out);
+  // "" or why `skill` must not be sent: outside the library or the controller's skills, or a
+  // decision frame (out->frame_age_ms(), taken at the decision) older than max_frame_age_ms.
+  std::string CheckBeforeSending(const std::string& skill, v1::StepOutcome* out);
   void RecordRejection(const std::string& skill, const std::string& reject, v1::StepOutcome* out);
   // Sends one command and waits for its final state.
   v1::CommandResult Execute(const std::string& skill, const std::string& decision_id, int step);

@@ -5,6 +5,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "common/util/identifier.h"
+#include "common/util/status_macros.h"
 #include "common/util/uuid.h"
 #include "services/common/log_fields.h"
 #include "services/gateway/episode_runner.h"
@@ -13,6 +15,11 @@ namespace concepttree::services {
 namespace {
 
 constexpr char kDefaultCamera[] = "side";
+// Upper bounds of a RunEpisodeRequest (0 = the default, which is far below each).
+constexpr int64_t kMaxEpisodeSteps = 1000;
+constexpr int64_t kMaxFrameAgeMs = 60 * 1000;              // a decision on a frame a minute old is no decision
+constexpr int64_t kMaxCommandTimeoutMs = 10 * 60 * 1000;   // one skill
+constexpr int64_t kMaxApprovalTimeoutMs = 60 * 60 * 1000;  // an operator's verdict
 
 // A few tries for a store write: transient failures (unavailable, deadline, overload) are
 // retried with a short back-off; a refusal does not get better by retrying.
@@ -39,6 +46,19 @@ absl::Status CheckRequest(const v1::RunEpisodeRequest& req) {
   if (req.max_steps() < 0 || req.max_frame_age_ms() < 0 || req.command_timeout_ms() < 0 ||
       req.approval_timeout_ms() < 0)
     return absl::InvalidArgumentError("max_steps and the *_ms limits must be >= 0 (0 = default)");
+  const auto too_large = [](const char* field, int64_t value, int64_t limit) {
+    return absl::InvalidArgumentError(absl::StrCat(field, " is ", value, "; at most ", limit));
+  };
+  if (req.max_steps() > kMaxEpisodeSteps) return too_large("max_steps", req.max_steps(), kMaxEpisodeSteps);
+  if (req.max_frame_age_ms() > kMaxFrameAgeMs)
+    return too_large("max_frame_age_ms", req.max_frame_age_ms(), kMaxFrameAgeMs);
+  if (req.command_timeout_ms() > kMaxCommandTimeoutMs)
+    return too_large("command_timeout_ms", req.command_timeout_ms(), kMaxCommandTimeoutMs);
+  if (req.approval_timeout_ms() > kMaxApprovalTimeoutMs)
+    return too_large("approval_timeout_ms", req.approval_timeout_ms(), kMaxApprovalTimeoutMs);
+  if (!req.episode_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("episode_id", req.episode_id()));
+  RETURN_IF_ERROR(util::CheckIdentifier("robot_id", req.robot_id()));
+  if (!req.camera_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("camera_id", req.camera_id()));
   return absl::OkStatus();
 }
 

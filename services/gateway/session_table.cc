@@ -3,13 +3,14 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/identifier.h"
 #include "common/util/uuid.h"
 
 namespace concepttree::services {
 
 absl::Status SessionTable::Validate(const v1::RegisterController& reg) {
   if (reg.robot_id().empty()) return absl::InvalidArgumentError("register.robot_id is required");
-  if (reg.robot_id().size() > 128) return absl::InvalidArgumentError("register.robot_id is longer than 128 characters");
+  if (absl::Status s = util::CheckIdentifier("register.robot_id", reg.robot_id()); !s.ok()) return s;
   if (reg.skills_size() == 0)
     return absl::InvalidArgumentError(
         absl::StrCat("register.skills is empty; robot '", reg.robot_id(), "' must name the skills it can execute"));

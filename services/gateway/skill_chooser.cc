@@ -49,7 +49,6 @@ class SupervisedChooser : public SkillChooser {
  public:
   SupervisedChooser(GatewayState* state, Episode* e, std::function<bool()> client_gone)
       : state_(state), e_(e), client_gone_(std::move(client_gone)) {}
-  bool checks_frame_age() const override { return false; }
   absl::StatusOr<std::string> Choose(const std::string&, v1::StepOutcome* out) override {
     std::unique_lock<std::mutex> lock(state_->mu);
     Open(*out);

@@ -20,8 +20,9 @@ class SkillChooser {
   virtual ~SkillChooser() = default;
   // Whether the policy decides first (the decision is in out->predicted_skill()).
   virtual bool wants_decision() const { return true; }
-  // Whether the decision frame must be younger than max_frame_age_ms (not for a verdict,
-  // which re-validates the scene, nor for a recording).
+  // Whether the decision frame must have been younger than max_frame_age_ms when the decision
+  // was made (every mode that decides, supervised included; not a recording, which follows
+  // the expert and decides nothing).
   virtual bool checks_frame_age() const { return true; }
   // The skill for step out->step(); `expected` is the expert's ("" past its end). An error
   // ends the episode; its message becomes the end reason.

@@ -628,5 +628,59 @@ TEST(GatewayCore, RunEpisodeRefusesWhatItCannotRun) {
   EXPECT_EQ(core.RunEpisode(req, nullptr).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(GatewayCore, RequestLimitsAndIdsAreBounded) {
+  FakePeers peers;
+  GatewayCore core(FastOptions(), peers.Make());
+  FakeController ctl(&core, "r1", kSkills);
+  const auto refused = [&](const v1::RunEpisodeRequest& req) {
+    auto r = core.RunEpisode(req, nullptr);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+    return std::string(r.status().message());
+  };
+  auto req = Request(v1::EPISODE_MODE_AUTONOMOUS, 1001);
+  EXPECT_THAT(refused(req), HasSubstr("max_steps is 1001; at most 1000"));
+  req = Request(v1::EPISODE_MODE_SUPERVISED);
+  req.set_approval_timeout_ms(2000000000);
+  EXPECT_THAT(refused(req), HasSubstr("approval_timeout_ms"));
+  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
+  req.set_max_frame_age_ms(600000);
+  EXPECT_THAT(refused(req), HasSubstr("max_frame_age_ms is 600000; at most 60000"));
+  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
+  req.set_command_timeout_ms(3600000);
+  EXPECT_THAT(refused(req), HasSubstr("command_timeout_ms"));
+  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
+  req.set_episode_id("ep\n{\"event\":\"estop_reset\"}");
+  EXPECT_THAT(refused(req), HasSubstr("episode_id has character 10"));
+  EXPECT_TRUE(ctl.link()->Commands().empty());
+  EXPECT_TRUE(peers.predictions.empty());
+}
+
+// The operator's verdict does not make an old decision frame acceptable: its age is taken
+// when the decision is made and checked before the approved skill is sent.
+TEST(GatewayCore, SupervisedStaleDecisionFrameIsNotSentEvenWhenApproved) {
+  FakePeers peers;
+  peers.frame_age_ms = 5000;
+  GatewayCore core(FastOptions(), peers.Make());
+  FakeController ctl(&core, "r1", kSkills);
+  auto req = Request(v1::EPISODE_MODE_SUPERVISED, 1);
+  req.set_episode_id("sup-stale");
+  absl::StatusOr<v1::EpisodeReport> report;
+  std::thread runner([&] { report = core.RunEpisode(req, nullptr); });
+  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "sup-stale") == RunnerPhase::kAwaitingVerdict; }));
+  v1::ApproveRequest ap;
+  ap.set_episode_id("sup-stale");
+  ap.set_decision_id("d-1");
+  ap.set_operator_id("alice");
+  absl::StatusOr<v1::ApproveResponse> a;
+  ASSERT_TRUE(WaitFor([&] { return (a = core.Approve(ap)).ok(); })) << a.status();
+  runner.join();
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->steps_size(), 1);
+  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
+  EXPECT_THAT(report->steps(0).reason(), HasSubstr("ms old (limit 2000 ms)"));
+  EXPECT_GE(report->steps(0).frame_age_ms(), 5000);
+  EXPECT_TRUE(ctl.link()->Commands().empty());
+}
+
 }  // namespace
 }  // namespace concepttree::services
