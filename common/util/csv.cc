@@ -1,5 +1,8 @@
 #include "common/util/csv.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -128,6 +131,41 @@ absl::Status WriteFile(const std::string& path, std::string_view content) {
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0)
     return absl::PermissionDeniedError(absl::StrCat("cannot rename '", tmp, "' to '", path, "': ", std::strerror(errno)));
+  return absl::OkStatus();
+}
+
+absl::Status WriteFileDurably(const std::string& path, std::string_view content) {
+  const std::string tmp = path + ".tmp";
+  const auto failed = [&](const std::string& step) {
+    return absl::UnavailableError(absl::StrCat("cannot ", step, " for '", path, "': ", std::strerror(errno)));
+  };
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return failed("create " + tmp);
+  size_t written = 0;
+  while (written < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + written, content.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const absl::Status s = failed("write " + tmp);
+      ::close(fd);
+      return s;
+    }
+    written += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0) {
+    const absl::Status s = failed("fsync " + tmp);
+    ::close(fd);
+    return s;
+  }
+  if (::close(fd) != 0) return failed("close " + tmp);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) return failed("rename " + tmp);
+  const size_t slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd < 0) return failed("open directory " + dir);
+  const int rc = ::fsync(dfd);
+  ::close(dfd);
+  if (rc != 0) return failed("fsync directory " + dir);
   return absl::OkStatus();
 }
 

@@ -36,5 +36,8 @@ absl::StatusOr<double> ParseCsvNumber(const CsvTable& t, size_t row, int col);
 
 absl::StatusOr<std::string> ReadFile(const std::string& path);
 absl::Status WriteFile(const std::string& path, std::string_view content);
+// WriteFile that survives a power loss once it returns OK: the temporary file is fsync'ed
+// before the rename and the directory after it. UNAVAILABLE names the failing step.
+absl::Status WriteFileDurably(const std::string& path, std::string_view content);
 
 }  // namespace concepttree::util

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "common/util/csv.h"
 #include "services/common/log_fields.h"
 #include "services/common/timestamp.h"
 #include "services/gateway/episode_runner.h"
@@ -22,8 +23,30 @@ absl::Status NotRunning(const std::string& id) {
 
 }  // namespace
 
+namespace {
+
+int64_t UnixMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
 GatewayCore::GatewayCore(GatewayOptions options, GatewayPeers peers) : state_(std::move(options), std::move(peers)) {
+  if (!state_.options.estop_state_path.empty()) {
+    std::string warning;
+    state_.latch = EStopLatch::LoadOrLatchAll(state_.options.estop_state_path, &warning);
+    if (!warning.empty()) state_.Log(LogFields({{"event", "estop_state_unreadable"}, {"error", warning}}));
+    state_.Log(LogFields({{"event", "estop_state_loaded"},
+                          {"path", state_.options.estop_state_path},
+                          {"global", state_.latch.global()}}));
+  }
   ticker_ = std::thread([this] { Ticker(); });
+}
+
+absl::Status GatewayCore::PersistLatchLocked(const EStopLatch& latch) {
+  if (state_.options.estop_state_path.empty()) return absl::OkStatus();
+  return util::WriteFileDurably(state_.options.estop_state_path, latch.ToJson());
 }
 
 GatewayCore::~GatewayCore() { Shutdown(); }
@@ -238,7 +261,11 @@ int GatewayCore::EStop(const std::string& robot_id, const std::string& reason_in
   {
     std::lock_guard<std::mutex> lock(state_.mu);
     std::vector<RobotSession*> targets;
-    state_.latch.Latch(robot_id, reason);
+    state_.latch.Latch(robot_id, reason, UnixMs());
+    // The stop goes out whatever happens to the file; a latch that could not be written is
+    // logged (it holds until this process ends).
+    if (absl::Status saved = PersistLatchLocked(state_.latch); !saved.ok())
+      state_.Log(LogFields({{"event", "estop_persist_failed"}, {"error", std::string(saved.message())}}));
     if (robot_id.empty()) {
       for (const auto& [id, r] : state_.sessions.robots()) targets.push_back(r.get());
     } else {
@@ -265,15 +292,23 @@ int GatewayCore::EStop(const std::string& robot_id, const std::string& reason_in
   return canceled;
 }
 
-absl::Status GatewayCore::ResetEStop(const std::string& robot_id, const std::string& operator_id) {
+absl::Status GatewayCore::ResetEStop(const std::string& robot_id, const std::string& operator_id,
+                                     const std::string& reason) {
+  if (operator_id.empty())
+    return absl::InvalidArgumentError("operator_id is required: an e-stop reset is recorded with who made it");
   {
     std::lock_guard<std::mutex> lock(state_.mu);
     if (absl::Status s = state_.latch.CheckReset(robot_id); !s.ok()) return s;
-    if (!robot_id.empty() && !state_.sessions.FindRobot(robot_id))
+    if (!robot_id.empty() && !state_.sessions.FindRobot(robot_id) && !state_.latch.Latched(robot_id))
       return absl::NotFoundError(absl::StrCat("robot '", robot_id, "' is unknown to the gateway"));
-    state_.latch.Reset(robot_id);
+    EStopLatch next = state_.latch;
+    next.Reset(robot_id, operator_id, reason, UnixMs());
+    if (absl::Status saved = PersistLatchLocked(next); !saved.ok())
+      return absl::UnavailableError(
+          absl::StrCat("the e-stop stays latched: its reset could not be recorded: ", saved.message()));
+    state_.latch = std::move(next);
     state_.Log(LogFields({{"event", "estop_reset"}, {"robot_id", robot_id.empty() ? "*" : robot_id},
-                          {"operator_id", operator_id}}));
+                          {"operator_id", operator_id}, {"reason", reason}}));
   }
   state_.cv.notify_all();
   return absl::OkStatus();

@@ -77,7 +77,10 @@ class GatewayCore {
   // Returns how many were canceled. Works for robots that are not connected.
   int EStop(const std::string& robot_id, const std::string& reason);
   // FAILED_PRECONDITION when a global e-stop is latched and `robot_id` is not empty.
-  absl::Status ResetEStop(const std::string& robot_id, const std::string& operator_id);
+  // Clears a latch (see EStopLatch) once the clearing is recorded: INVALID_ARGUMENT without an
+  // operator, UNAVAILABLE (still latched) when the e-stop state file cannot be written.
+  absl::Status ResetEStop(const std::string& robot_id, const std::string& operator_id, const std::string& reason = "");
+
 
   // ---- episodes ----
   // Runs to the end (step limit, task complete, failure, abort, e-stop). Errors before the
@@ -114,6 +117,8 @@ class GatewayCore {
   // Gives the pending supervised decision its verdict and emits the event. mu held.
   void VerdictLocked(Episode* e, const std::string& skill, bool overridden, const std::string& note,
                      const std::string& kind, const std::string& detail);
+  // Writes `latch` to GatewayOptions::estop_state_path durably (OK when no path). mu held.
+  absl::Status PersistLatchLocked(const EStopLatch& latch);
 
   mutable GatewayState state_;
   std::thread ticker_;

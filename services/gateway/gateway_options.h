@@ -72,6 +72,10 @@ struct GatewayOptions {
   size_t max_results = 100000;
   size_t max_events = 20000;
   size_t max_reports = 1000;
+  // File that keeps the e-stop latch across restarts (written durably on every latch and
+  // reset, read at start; unreadable = every robot latched). Empty: the latch lives in memory
+  // only (tests of the gateway alone).
+  std::string estop_state_path;
   // One structured log line (JSON fields without braces); may be empty.
   std::function<void(const std::string& json_fields)> log;
   // The monotonic clock of heartbeats, lost detection and every deadline. Unset:

@@ -272,7 +272,7 @@ grpc::Status GatewayServiceImpl::EStop(grpc::ServerContext*, const v1::EStopRequ
 
 grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext*, const v1::ResetEStopRequest* req,
                                             v1::ResetEStopResponse*) {
-  return ToGrpcStatus(core_->ResetEStop(req->robot_id(), req->operator_id()));
+  return ToGrpcStatus(core_->ResetEStop(req->robot_id(), req->operator_id(), req->reason()));
 }
 
 grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1::WatchEpisodeRequest* req,

@@ -8,8 +8,12 @@
 #include <deque>
 #include <map>
 #include <set>
+#include <filesystem>
 #include <thread>
 
+#include <stdlib.h>
+
+#include "common/util/csv.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/gateway/gateway_fakes.h"
@@ -497,11 +501,59 @@ TEST(GatewayCore, EStopPreemptsAndLatchesUntilReset) {
   }
   EXPECT_EQ(ctl.link()->Commands().size(), 1u);
 
-  // A global e-stop cannot be reset per robot.
+  // A global e-stop cannot be reset per robot; its reset leaves r1's own latch.
   core.EStop("", "everything");
   EXPECT_EQ(core.ResetEStop("r1", "bob").code(), absl::StatusCode::kFailedPrecondition);
-  ASSERT_TRUE(core.ResetEStop("", "bob").ok());
+  EXPECT_EQ(core.ResetEStop("", "").code(), absl::StatusCode::kInvalidArgument) << "a reset names its operator";
+  ASSERT_TRUE(core.ResetEStop("", "bob", "cell checked").ok());
+  EXPECT_TRUE(core.ListRobots()[0].estopped()) << "latched for its own reason";
+  ASSERT_TRUE(core.ResetEStop("r1", "bob", "hand out of the workspace").ok());
   EXPECT_FALSE(core.ListRobots()[0].estopped());
+}
+
+// The kill -9: the latch is in a file written before EStop returns, so a gateway that
+// dies and starts again (a new GatewayCore on the same file) still refuses to move the robot
+// and tells it to stop as soon as it reconnects. A reset that cannot be recorded is refused.
+TEST(GatewayCore, TheEStopSurvivesAGatewayRestart) {
+  char tmpl[] = "/tmp/ct_gateway_estop_XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  GatewayOptions options = FastOptions();
+  const std::string dir = std::string(tmpl) + "/state";
+  std::filesystem::create_directory(dir);
+  options.estop_state_path = dir + "/estop.json";
+  FakePeers peers;
+  {
+    GatewayCore before(options, peers.Make());
+    before.EStop("r1", "hand in the workspace");
+  }  // no clean shutdown is needed: the file was complete when EStop returned
+  GatewayCore after(options, peers.Make());
+  auto link = std::make_shared<FakeLink>();
+  v1::RegisterController reg;
+  reg.set_robot_id("r1");
+  reg.add_skills("open(box)");
+  ASSERT_TRUE(after.Register(reg, link).ok());
+  bool told_to_stop = false;
+  for (const auto& m : link->All()) told_to_stop |= m.has_estop();
+  EXPECT_TRUE(told_to_stop);
+  auto refused = after.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("hand in the workspace"));
+
+  // The state directory is replaced by a plain file (ENOTDIR, also for root): the reset cannot
+  // be recorded, so it does not happen.
+  std::filesystem::remove_all(dir);
+  ASSERT_TRUE(util::WriteFile(dir, "not a directory").ok());
+  const absl::Status s = after.ResetEStop("r1", "bob", "checked");
+  EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
+  EXPECT_THAT(std::string(s.message()), HasSubstr("stays latched"));
+  EXPECT_TRUE(after.ListRobots()[0].estopped());
+  std::filesystem::remove(dir);
+  std::filesystem::create_directory(dir);
+  ASSERT_TRUE(after.ResetEStop("r1", "bob", "checked").ok());
+  EXPECT_FALSE(after.ListRobots()[0].estopped());
+  GatewayCore third(options, peers.Make());
+  EXPECT_TRUE(third.ListRobots().empty() || !third.ListRobots()[0].estopped());
+  std::filesystem::remove_all(tmpl);
 }
 
 TEST(GatewayCore, AnEStoppedRobotStaysStoppedWhenItReconnects) {

@@ -3,10 +3,14 @@
 // the event log, and the façade's use of the injected clock.
 #include <atomic>
 #include <chrono>
+#include <filesystem>
 #include <mutex>
+
+#include <stdlib.h>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "common/util/csv.h"
 #include "services/gateway/command_ledger.h"
 #include "services/gateway/estop_latch.h"
 #include "services/gateway/event_log.h"
@@ -76,10 +80,13 @@ TEST(EStopLatch, PerRobotAndGlobalRules) {
   latch.Reset("r1");  // ignored while the global latch holds
   EXPECT_TRUE(latch.Latched("r1"));
   EXPECT_TRUE(latch.CheckReset("").ok());
-  latch.Reset("");
+  latch.Reset("", "bob", "workspace clear");
   EXPECT_FALSE(latch.global());
-  EXPECT_FALSE(latch.Latched("r1")) << "a global reset clears every robot's latch";
-  EXPECT_EQ(latch.Reason("r1"), "");
+  EXPECT_FALSE(latch.Latched("r2")) << "a global reset clears the global latch";
+  EXPECT_TRUE(latch.Latched("r1")) << "... but not a robot latched for its own reason";
+  EXPECT_EQ(latch.Reason("r1"), "hand in the workspace");
+  latch.Reset("r1", "bob", "hand gone");
+  EXPECT_FALSE(latch.Latched("r1"));
 
   latch.Latch("r1", "again");
   latch.Latch("r2", "too");
@@ -87,6 +94,41 @@ TEST(EStopLatch, PerRobotAndGlobalRules) {
   latch.Reset("r1");
   EXPECT_FALSE(latch.Latched("r1"));
   EXPECT_TRUE(latch.Latched("r2")) << "a per-robot reset leaves the others latched";
+}
+
+TEST(EStopLatch, SurvivesARestartThroughItsFileAndFailsClosed) {
+  char tmpl[] = "/tmp/ct_estop_XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  const std::string path = std::string(tmpl) + "/estop.json";
+  std::string warning;
+  EXPECT_FALSE(EStopLatch::LoadOrLatchAll(path, &warning).Latched("r1")) << "no file: nothing latched";
+  EXPECT_TRUE(warning.empty());
+
+  EStopLatch latch;
+  latch.Latch("r1", "hand in the workspace", 1000);
+  latch.Latch("", "everything", 2000);
+  latch.Reset("", "alice", "cell checked", 3000);
+  ASSERT_TRUE(util::WriteFileDurably(path, latch.ToJson()).ok());
+  const EStopLatch back = EStopLatch::LoadOrLatchAll(path, &warning);
+  EXPECT_TRUE(warning.empty()) << warning;
+  EXPECT_TRUE(back.Latched("r1"));
+  EXPECT_EQ(back.Reason("r1"), "hand in the workspace");
+  EXPECT_FALSE(back.global());
+  ASSERT_EQ(back.history().size(), 3u);
+  EXPECT_EQ(back.history()[2].action, "reset");
+  EXPECT_EQ(back.history()[2].operator_id, "alice");
+  EXPECT_EQ(back.history()[2].reason, "cell checked");
+  EXPECT_EQ(back.history()[2].unix_ms, 3000);
+
+  // A damaged file stops everything, and says why.
+  ASSERT_TRUE(util::WriteFile(path, "{\"format\": \"concepttree.estop.v1\", \"glo").ok());
+  const EStopLatch damaged = EStopLatch::LoadOrLatchAll(path, &warning);
+  EXPECT_TRUE(damaged.global());
+  EXPECT_TRUE(damaged.Latched("any-robot"));
+  EXPECT_THAT(warning, HasSubstr("unreadable"));
+  EXPECT_THAT(damaged.Reason("any-robot"), HasSubstr("until an operator resets"));
+  EXPECT_EQ(EStopLatch::FromJson("[1, 2]").status().code(), absl::StatusCode::kInvalidArgument);
+  std::filesystem::remove_all(tmpl);
 }
 
 TEST(SessionTable, LostDetectionFollowsTheGivenClock) {

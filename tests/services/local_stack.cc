@@ -89,7 +89,8 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
     if (name == "policy" || name == "trainer" || name == "gateway")
       args.insert(args.end(), {"--concept_service", s->addresses_["concept"]});
     if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", s->addresses_["policy"]});
-    if (name == "gateway") args.insert(args.end(), {"--ingest", s->addresses_["ingest"]});
+    if (name == "gateway")
+      args.insert(args.end(), {"--ingest", s->addresses_["ingest"], "--estop_state", s->data_dir_ + "/gateway_estop.json"});
     const std::string log = s->data_dir_ + "/" + name + ".log";
     const pid_t pid = fork();
     if (pid == 0) {

@@ -93,7 +93,7 @@ class Services : public ::testing::Test {
     if (name == "policy" || name == "trainer" || name == "gateway")
       args.insert(args.end(), {"--concept_service", addr("concept")});
     if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", addr("policy")});
-    if (name == "gateway") args.insert(args.end(), {"--ingest", addr("ingest")});
+    if (name == "gateway") args.insert(args.end(), {"--ingest", addr("ingest"), "--estop_state", *dir_ + "/estop.json"});
     p.log = *dir_ + "/" + name + ".log";
     p.pid = fork();
     if (p.pid == 0) {

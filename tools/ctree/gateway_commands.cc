@@ -1,5 +1,6 @@
 // ctree episode run | report, ctree robots, ctree estop [--reset]: the gateway's client.
 #include <cstdio>
+#include <cstdlib>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -123,19 +124,27 @@ absl::Status EStop(Args& a) {
   const int dl = ClientDeadline(a);
   const std::string robot = a.Get("robot", "");
   const bool reset = a.Bool("reset");
-  const std::string reason = a.Get("reason", "operator e-stop from ctree");
+  const std::string reason = a.Get("reason", reset ? "" : "operator e-stop from ctree");
+  const char* user = std::getenv("USER");
+  const std::string operator_id = a.Get("operator", user && *user ? user : "");
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   if (reset) {
     v1::ResetEStopRequest req;
     req.set_robot_id(robot);
-    req.set_operator_id("ctree");
+    if (operator_id.empty())
+      return absl::InvalidArgumentError("an e-stop reset is recorded with who made it: pass --operator NAME");
+    req.set_operator_id(operator_id);
+    req.set_reason(reason);
     RETURN_IF_ERROR(UnaryCall<v1::ResetEStopResponse>("gateway.ResetEStop", dl,
                                                       [&](grpc::ClientContext* c, v1::ResetEStopResponse* o) {
                                                         return stub->ResetEStop(c, req, o);
                                                       })
                         .status());
-    std::printf("e-stop reset%s\n", robot.empty() ? " for every robot" : (" for " + robot).c_str());
+    std::printf("e-stop reset%s by %s\n",
+                robot.empty() ? " (the global latch; robots latched on their own need --robot R)"
+                              : (" for " + robot).c_str(),
+                operator_id.c_str());
     return absl::OkStatus();
   }
   v1::EStopRequest req;
@@ -335,7 +344,9 @@ std::vector<Command> GatewayCommands() {
        std::string("usage: ctree episode commands EPISODE_ID\n") + kAddr, {}, Commands},
       {"robots", "", "robots connected to the gateway", std::string("usage: ctree robots\n") + kAddr, {}, Robots},
       {"estop", "", "emergency stop (latches until --reset)",
-       std::string("usage: ctree estop [--robot R] [--reason TEXT] | ctree estop --reset [--robot R]\n") + kAddr,
+       std::string("usage: ctree estop [--robot R] [--reason TEXT] | ctree estop --reset [--robot R] "
+                   "[--operator NAME (default $USER)] [--reason TEXT]\n") +
+           kAddr,
        {"reset"}, EStop},
   };
 }

@@ -63,7 +63,7 @@ std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, c
   }
   if (s.name == "policy" || s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--concept_service", a.concept_addr});
   if (s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--policy", a.policy});
-  if (s.name == "gateway") v.insert(v.end(), {"--ingest", a.ingest});
+  if (s.name == "gateway") v.insert(v.end(), {"--ingest", a.ingest, "--estop_state", data + "/gateway_estop.json"});
   return v;
 }
 
