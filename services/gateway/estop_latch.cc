@@ -45,6 +45,12 @@ void EStopLatch::Reset(const std::string& robot_id, const std::string& operator_
   Record({unix_ms, "reset", robot_id, operator_id, reason});
 }
 
+std::vector<std::string> EStopLatch::LatchedRobots() const {
+  std::vector<std::string> out;
+  for (const auto& [robot, reason] : robots_) out.push_back(robot);
+  return out;
+}
+
 bool EStopLatch::Latched(const std::string& robot_id) const { return global_ || robots_.count(robot_id) > 0; }
 
 std::string EStopLatch::Reason(const std::string& robot_id) const {

@@ -16,6 +16,7 @@
 #include <deque>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -47,6 +48,8 @@ class EStopLatch {
   // What a (re)connecting latched robot is told.
   std::string StopMessage(const std::string& robot_id) const;
   const std::deque<EStopEvent>& history() const { return history_; }
+  // Robots latched for their own reason (not through the global latch).
+  std::vector<std::string> LatchedRobots() const;
 
   std::string ToJson() const;
   // INVALID_ARGUMENT (naming the problem) for text that is not a latch written by ToJson.

@@ -37,6 +37,8 @@ GatewayCore::GatewayCore(GatewayOptions options, GatewayPeers peers) : state_(st
     std::string warning;
     state_.latch = EStopLatch::LoadOrLatchAll(state_.options.estop_state_path, &warning);
     if (!warning.empty()) state_.Log(LogFields({{"event", "estop_state_unreadable"}, {"error", warning}}));
+    // A restored robot latch is listed (ListRobots) before the robot reconnects.
+    for (const std::string& robot : state_.latch.LatchedRobots()) state_.sessions.FindOrAdd(robot, state_.Now());
     state_.Log(LogFields({{"event", "estop_state_loaded"},
                           {"path", state_.options.estop_state_path},
                           {"global", state_.latch.global()}}));

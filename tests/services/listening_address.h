@@ -6,15 +6,18 @@
 // Header-only so that the reflection test, which links no service library, can use it.
 #pragma once
 
+#include <cstddef>
 #include <fstream>
 #include <sstream>
 #include <string>
 
 namespace concepttree::testing {
 
-// "" until the log holds the listening line.
-inline std::string ListeningAddressInLog(const std::string& log_path) {
+// "" until the log holds the listening line (after its first `skip_bytes` bytes: what an
+// earlier run of the service appended).
+inline std::string ListeningAddressInLog(const std::string& log_path, size_t skip_bytes = 0) {
   std::ifstream in(log_path);
+  in.seekg(static_cast<std::streamoff>(skip_bytes));
   std::string line;
   const std::string event = "\"event\":\"listening\",\"address\":\"";
   while (std::getline(in, line)) {

@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/util/csv.h"
+#include "common/util/status_macros.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "services/common/server.h"
 #include "tests/services/listening_address.h"
@@ -76,46 +77,67 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
   for (const auto& name : {"store", "concept", "policy", "ingest", "trainer", "gateway"})
     s->addresses_[name] = absl::StrCat("127.0.0.1:", FreeLoopbackPort());
   for (const auto& name : services) {
-    auto it = Binaries().find(name);
-    if (it == Binaries().end()) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
-    const std::string bin = BinaryDir() + "/" + it->second;
-    if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
-    std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
-    if (name == "store") {
-      args.insert(args.end(), {"--db", s->data_dir_ + "/store.db"});
-    } else {
-      args.insert(args.end(), {"--store", s->addresses_["store"]});
-    }
-    if (name == "policy" || name == "trainer" || name == "gateway")
-      args.insert(args.end(), {"--concept_service", s->addresses_["concept"]});
-    if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", s->addresses_["policy"]});
-    if (name == "gateway")
-      args.insert(args.end(), {"--ingest", s->addresses_["ingest"], "--estop_state", s->data_dir_ + "/gateway_estop.json"});
-    const std::string log = s->data_dir_ + "/" + name + ".log";
-    const pid_t pid = fork();
-    if (pid == 0) {
-      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-    s->pids_[name] = pid;
+    RETURN_IF_ERROR(s->Launch(name));
     s->order_.push_back(name);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    std::string bound;
-    while (bound.empty() || !Healthy(bound)) {
-      if (!s->Running(name) || std::chrono::steady_clock::now() > deadline)
-        return absl::UnavailableError(absl::StrCat(name, " did not become healthy; log:\n", s->Log(name)));
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      if (bound.empty()) bound = ListeningAddressInLog(log);
-    }
-    s->addresses_[name] = bound;
   }
   return s;
+}
+
+absl::Status LocalStack::Launch(const std::string& name) {
+  auto it = Binaries().find(name);
+  if (it == Binaries().end()) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
+  const std::string bin = BinaryDir() + "/" + it->second;
+  if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
+  std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
+  if (name == "store") {
+    args.insert(args.end(), {"--db", data_dir_ + "/store.db"});
+  } else {
+    args.insert(args.end(), {"--store", addresses_["store"]});
+  }
+  if (name == "policy" || name == "trainer" || name == "gateway")
+    args.insert(args.end(), {"--concept_service", addresses_["concept"]});
+  if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", addresses_["policy"]});
+  if (name == "gateway")
+    args.insert(args.end(), {"--ingest", addresses_["ingest"], "--estop_state", data_dir_ + "/gateway_estop.json"});
+  // A restart appends to the log; its listening line is looked for after what is there.
+  const std::string log = data_dir_ + "/" + name + ".log";
+  std::error_code ec;
+  const auto before = std::filesystem::exists(log, ec) ? std::filesystem::file_size(log, ec) : 0;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  pids_[name] = pid;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  std::string bound;
+  while (bound.empty() || !Healthy(bound)) {
+    if (!Running(name) || std::chrono::steady_clock::now() > deadline)
+      return absl::UnavailableError(absl::StrCat(name, " did not become healthy; log:\n", Log(name)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (bound.empty()) bound = ListeningAddressInLog(log, static_cast<size_t>(before));
+  }
+  addresses_[name] = bound;
+  return absl::OkStatus();
+}
+
+void LocalStack::Kill(const std::string& name) {
+  auto it = pids_.find(name);
+  if (it == pids_.end() || it->second <= 0) return;
+  kill(it->second, SIGKILL);
+  waitpid(it->second, nullptr, 0);
+  it->second = 0;
+}
+
+absl::Status LocalStack::Restart(const std::string& name) {
+  if (Running(name)) return absl::FailedPreconditionError(absl::StrCat(name, " is still running"));
+  return Launch(name);
 }
 
 LocalStack::~LocalStack() {

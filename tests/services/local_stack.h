@@ -35,9 +35,15 @@ class LocalStack {
   bool Running(const std::string& service) const;
   std::string Log(const std::string& service) const;
   void Stop(const std::string& service);
+  // SIGKILL, no grace: what a crash or `kill -9` does.
+  void Kill(const std::string& service);
+  // Starts a stopped or killed service again with the same arguments and data; it gets a new
+  // port (Address() follows it).
+  absl::Status Restart(const std::string& service);
 
  private:
   LocalStack() = default;
+  absl::Status Launch(const std::string& service);
   std::string data_dir_;
   std::map<std::string, std::string> addresses_;
   std::map<std::string, int> pids_;
