@@ -298,6 +298,28 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   }
   c->result.set_session_id(robot->session_id);
   c->result.set_sequence(robot->next_sequence++);
+  c->result.set_state(v1::COMMAND_STATE_PENDING);
+  // The robot is reserved for this command while it is recorded ahead of sending; an e-stop
+  // in that time finalizes it (CANCELED) and it is never sent.
+  state_->ledger.Insert(c);
+  robot->command_id = c->result.command_id();
+  const v1::CommandResult pending = c->result;
+  lock.unlock();
+  const absl::Status recorded = RecordAhead(pending);
+  lock.lock();
+  robot = state_->sessions.FindRobot(e_->robot_id);
+  if (!recorded.ok()) {
+    state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED,
+                           absl::StrCat("not sent: the store did not take the command's record (", recorded.message(),
+                                        "); nothing moves that is not recorded"));
+    return c->result;
+  }
+  if (c->final()) return c->result;
+  stop = state_->StopReasonLocked(*e_, client_gone_);
+  if (!stop.empty()) {
+    state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, absl::StrCat("not sent: ", stop));
+    return c->result;
+  }
   c->result.set_state(v1::COMMAND_STATE_SENT);
   c->deadline = state_->Now() + std::chrono::milliseconds(e_->command_timeout_ms);
   v1::GatewayMessage m;
@@ -310,8 +332,6 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   sc->set_episode_id(e_->id);
   sc->set_step(step);
   sc->set_sequence(c->result.sequence());
-  state_->ledger.Insert(c);
-  robot->command_id = c->result.command_id();
   robot->at_observation_pose = false;
   if (!robot->link || !robot->link->Send(m, false)) {
     state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, "controller stream closed; not sent");

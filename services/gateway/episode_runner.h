@@ -71,6 +71,9 @@ class EpisodeRunner {
   // Persist through put_command / put_report (a few tries; a failure is logged and is an
   // episode event, the robot is never held up by bookkeeping).
   void StoreCommand(const v1::CommandResult& c);
+  // The command written to the store ahead of sending (PENDING), with the same retries as
+  // StoreCommand; OK when the gateway runs without a store (put_command unset).
+  absl::Status RecordAhead(const v1::CommandResult& c);
   void StoreReport();
 
   GatewayState* const state_;

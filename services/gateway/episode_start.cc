@@ -233,6 +233,11 @@ v1::EpisodeReport EpisodeRunner::Finish(const EpisodeOutcome& outcome) {
   return e_->report;
 }
 
+absl::Status EpisodeRunner::RecordAhead(const v1::CommandResult& c) {
+  if (!state_->peers.put_command) return absl::OkStatus();
+  return PersistWithRetries<v1::CommandResult>([&] { return state_->peers.put_command(c); });
+}
+
 void EpisodeRunner::StoreCommand(const v1::CommandResult& c) {
   if (!state_->peers.put_command) return;
   const absl::Status last =

@@ -45,6 +45,7 @@ std::string ModeName(v1::EpisodeMode mode) {
 
 std::string StateWord(v1::CommandState s) {
   switch (s) {
+    case v1::COMMAND_STATE_PENDING: return "pending";
     case v1::COMMAND_STATE_SENT: return "sent";
     case v1::COMMAND_STATE_ACCEPTED: return "accepted";
     case v1::COMMAND_STATE_EXECUTING: return "executing";

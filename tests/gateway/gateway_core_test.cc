@@ -309,13 +309,35 @@ TEST(GatewayCore, AutonomousEpisodeSendsEveryCommandOnceInOrder) {
   ASSERT_EQ(peers.stored_reports.size(), 1u);
   EXPECT_EQ(peers.stored_reports[0].SerializeAsString(), report->SerializeAsString());
   EXPECT_FALSE(peers.stored_reports[0].running());
-  // Every outcome went to the store, final and linked to its decision.
-  ASSERT_EQ(peers.stored_commands.size(), 3u);
+  // Every command went to the store before it was sent (PENDING) and again when it ended,
+  // linked to its decision.
+  ASSERT_EQ(peers.stored_commands.size(), 6u);
   for (int i = 0; i < 3; ++i) {
-    EXPECT_EQ(peers.stored_commands[i].command_id(), report->steps(i).command_id());
-    EXPECT_EQ(peers.stored_commands[i].state(), v1::COMMAND_STATE_SUCCEEDED);
-    EXPECT_EQ(peers.stored_commands[i].decision_id(), report->steps(i).decision_id());
+    const v1::CommandResult& ahead = peers.stored_commands[2 * i];
+    const v1::CommandResult& ended = peers.stored_commands[2 * i + 1];
+    EXPECT_EQ(ahead.state(), v1::COMMAND_STATE_PENDING);
+    EXPECT_EQ(ahead.command_id(), report->steps(i).command_id());
+    EXPECT_EQ(ahead.skill(), report->steps(i).executed_skill());
+    EXPECT_EQ(ended.command_id(), report->steps(i).command_id());
+    EXPECT_EQ(ended.state(), v1::COMMAND_STATE_SUCCEEDED);
+    EXPECT_EQ(ended.decision_id(), report->steps(i).decision_id());
   }
+}
+
+// Fail closed: a command the store cannot record is never sent.
+TEST(GatewayCore, ACommandTheStoreCannotRecordIsNotSent) {
+  FakePeers peers;
+  peers.store_down = true;
+  GatewayCore core(FastOptions(), peers.Make());
+  FakeController ctl(&core, "r1", kSkills);
+  auto report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS, 3), nullptr);
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->steps_size(), 1);
+  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
+  EXPECT_THAT(report->steps(0).reason(), HasSubstr("the store did not take the command's record"));
+  EXPECT_THAT(report->end_reason(), HasSubstr("rejected"));
+  EXPECT_TRUE(ctl.link()->Commands().empty()) << "nothing moves that is not recorded";
+  EXPECT_TRUE(core.ListRobots()[0].command_id().empty()) << "the robot is free again";
 }
 
 TEST(GatewayCore, AbortedSkillEndsAnAutonomousEpisode) {

@@ -46,6 +46,7 @@ struct FakePeers {
   std::vector<v1::PredictRequest> predictions;
   std::function<std::string(int step)> predict_skill;  // the policy's answer per step
   int frame_age_ms = 0;                                // how old the latest frame is
+  std::atomic<bool> store_down{false};                 // put_command answers UNAVAILABLE
   std::atomic<int> unstored_polls{0};                  // polls that see the frame not stored yet
   int dry_runs = 0;                                    // warm-up predictions
   std::atomic<int64_t> sequence{0};
@@ -113,6 +114,7 @@ struct FakePeers {
       return out;
     };
     p.put_command = [this](const v1::CommandResult& c) -> absl::StatusOr<v1::CommandResult> {
+      if (store_down) return absl::UnavailableError("store unreachable");
       std::lock_guard<std::mutex> lock(mu);
       stored_commands.push_back(c);
       return c;
