@@ -154,6 +154,8 @@ $ctree audit "${A[@]}" --mismatch --limit 100000 > "$out/report/audit_mismatches
   echo "mismatches: $(tail -1 "$out/report/audit_mismatches.txt")"
   $ctree models list "${A[@]}"
 } > "$out/report/audit_summary.txt"
+# A consistent copy of the store's database (SQLite's online backup API, the stack keeps running).
+$ctree store backup "${A[@]}" --out "$out/report/store-backup.db"
 
 echo
 echo "== completion rate (ConceptTree with history, evaluation protocol: a wrong prediction is recorded, the expert skill executed)"

@@ -4,7 +4,13 @@
 
 #include <utility>
 
+#include <cstdio>
+#include <vector>
+
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "common/util/csv.h"
+#include "common/util/status_macros.h"
 
 namespace concepttree::store {
 namespace {
@@ -215,6 +221,48 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const DatabaseOptions& 
       !s.ok())
     return s;
   return db;
+}
+
+absl::Status Database::CheckIntegrity() {
+  ASSIGN_OR_RETURN(Statement q, Prepare("PRAGMA integrity_check(5)"));
+  std::vector<std::string> problems;
+  while (true) {
+    ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    problems.push_back(q.ColumnText(0));
+  }
+  if (problems.size() == 1 && problems[0] == "ok") return absl::OkStatus();
+  return absl::DataLossError(absl::StrCat("'", options_.path, "' fails PRAGMA integrity_check: ",
+                                          absl::StrJoin(problems, "; ")));
+}
+
+absl::Status Database::BackupTo(const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  std::remove(tmp.c_str());
+  sqlite3* dest = nullptr;
+  int rc = sqlite3_open_v2(tmp.c_str(), &dest, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
+  const auto fail = [&](const std::string& what) {
+    const std::string message = dest ? sqlite3_errmsg(dest) : "out of memory";
+    if (dest) sqlite3_close_v2(dest);
+    std::remove(tmp.c_str());
+    return absl::UnavailableError(absl::StrCat("backup of '", options_.path, "' to '", path, "': ", what, ": ", message));
+  };
+  if (rc != SQLITE_OK) return fail("cannot create the copy");
+  sqlite3_backup* b = sqlite3_backup_init(dest, "main", db_, "main");
+  if (b == nullptr) return fail("cannot start");
+  do {
+    rc = sqlite3_backup_step(b, 256);
+    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) sqlite3_sleep(10);
+  } while (rc == SQLITE_OK || rc == SQLITE_BUSY || rc == SQLITE_LOCKED);
+  const int finished = sqlite3_backup_finish(b);
+  if (rc != SQLITE_DONE || finished != SQLITE_OK) return fail("copy failed");
+  if (sqlite3_close_v2(dest) != SQLITE_OK) {
+    dest = nullptr;
+    std::remove(tmp.c_str());
+    return absl::UnavailableError(absl::StrCat("backup to '", path, "': cannot close the copy"));
+  }
+  dest = nullptr;
+  return util::CommitFileDurably(tmp, path);
 }
 
 Database::~Database() {

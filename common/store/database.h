@@ -138,6 +138,13 @@ class Database {
   // statement is still in use (a nested query with the same text), a fresh one is compiled.
   absl::StatusOr<Statement> Prepare(const std::string& sql);
 
+  // PRAGMA integrity_check: OK, or DATA_LOSS with the first problems SQLite lists.
+  absl::Status CheckIntegrity();
+  // A consistent copy of the whole database at `path` through SQLite's online backup API
+  // (other connections may go on writing; the copy is of one moment). Written to
+  // `path`.tmp, fsync'ed and renamed, so `path` is never a half copy.
+  absl::Status BackupTo(const std::string& path);
+
   int64_t LastInsertRowId() const;
   // Rows changed by the last INSERT / UPDATE / DELETE.
   int Changes() const;

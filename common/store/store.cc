@@ -28,6 +28,11 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(StoreOptions options) {
   std::unique_ptr<Store> s(new Store(std::move(options)));
   ASSIGN_OR_RETURN(s->db_, Database::Open(s->options_.database));
   const std::string& path = s->db_->options().path;
+  if (s->options_.check_integrity && !s->db_->IsInMemory())
+    if (absl::Status ok = s->db_->CheckIntegrity(); !ok.ok())
+      return absl::FailedPreconditionError(
+          absl::StrCat("store ", Q(path), " refused: ", ok.message(),
+                       ". Restore it from a backup (ctree store backup --out FILE) or move it aside"));
   RETURN_IF_ERROR(Prefix(ApplyMigrations(*s->db_), absl::StrCat("store ", Q(path))));
   if (!s->db_->IsInMemory() && !s->options_.frames_in_database) {
     s->frames_dir_ = path + ".frames";
@@ -41,6 +46,12 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(StoreOptions options) {
   std::seed_seq seq{rd(), rd(), rd(), rd(), rd(), rd(), rd(), rd()};
   s->uuid_rng_.seed(seq);
   return s;
+}
+
+absl::Status Store::Backup(const std::string& path) {
+  if (path.empty()) return absl::InvalidArgumentError("backup path is empty");
+  absl::MutexLock lock(&mu_);
+  return db_->BackupTo(path);
 }
 
 // ---------------------------------------------------------------------------------------

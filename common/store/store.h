@@ -67,6 +67,8 @@ struct StoreOptions {
   // Time source for created / stored times and for decisions that carry none (tests inject
   // a fixed clock). Default: absl::Now.
   std::function<absl::Time()> clock;
+  // PRAGMA integrity_check when a database file is opened; a damaged one is refused.
+  bool check_integrity = true;
 };
 
 // One class over every aggregate; the implementation is split by aggregate (the file named
@@ -79,6 +81,10 @@ class Store {
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
+
+  // A consistent copy of the database at `path` (SQLite's online backup API; the store keeps
+  // serving). Frame files beside the database are not part of it (docs/STORE.md "Backup").
+  absl::Status Backup(const std::string& path);
 
   // Directory of the content-addressed frame files ("" when images are BLOBs).
   const std::string& frames_dir() const { return frames_dir_; }

@@ -152,12 +152,19 @@ absl::Status WriteFileDurably(const std::string& path, std::string_view content)
     }
     written += static_cast<size_t>(n);
   }
-  if (::fsync(fd) != 0) {
-    const absl::Status s = failed("fsync " + tmp);
-    ::close(fd);
-    return s;
-  }
   if (::close(fd) != 0) return failed("close " + tmp);
+  return CommitFileDurably(tmp, path);  // fsync, rename, fsync of the directory
+}
+
+absl::Status CommitFileDurably(const std::string& tmp, const std::string& path) {
+  const auto failed = [&](const std::string& step) {
+    return absl::UnavailableError(absl::StrCat("cannot ", step, " for '", path, "': ", std::strerror(errno)));
+  };
+  const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return failed("open " + tmp);
+  const int synced = ::fsync(fd);
+  ::close(fd);
+  if (synced != 0) return failed("fsync " + tmp);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) return failed("rename " + tmp);
   const size_t slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));

@@ -39,5 +39,8 @@ absl::Status WriteFile(const std::string& path, std::string_view content);
 // WriteFile that survives a power loss once it returns OK: the temporary file is fsync'ed
 // before the rename and the directory after it. UNAVAILABLE names the failing step.
 absl::Status WriteFileDurably(const std::string& path, std::string_view content);
+// The durable tail of WriteFileDurably for a file written elsewhere: fsync `tmp`, rename it to
+// `path`, fsync the directory.
+absl::Status CommitFileDurably(const std::string& tmp, const std::string& path);
 
 }  // namespace concepttree::util

@@ -1,6 +1,9 @@
 #include "services/store/store_service.h"
 
+#include <stdlib.h>
+
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -255,6 +258,34 @@ grpc::Status StoreServiceImpl::Audit(grpc::ServerContext* ctx, const v1::AuditRe
     if (ctx->IsCancelled() || !writer->Write(page)) return ClientGone();
     return absl::OkStatus();
   });
+  return ToGrpcStatus(s);
+}
+
+grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::BackupRequest*,
+                                      grpc::ServerWriter<v1::BackupChunk>* writer) {
+  CT_STORE_CHECK_CALL(ctx);
+  char tmpl[] = "/tmp/ct_store_backup_XXXXXX";
+  if (mkdtemp(tmpl) == nullptr) return ToGrpcStatus(absl::UnavailableError("cannot create a directory for the backup"));
+  const std::string path = std::string(tmpl) + "/store.db";
+  absl::Status s = store_->Backup(path);
+  if (s.ok()) {
+    std::ifstream in(path, std::ios::binary);
+    in.seekg(0, std::ios::end);
+    const int64_t total = static_cast<int64_t>(in.tellg());
+    in.seekg(0);
+    std::string buffer(1 << 20, '\0');
+    while (s.ok() && in) {
+      in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+      const std::streamsize n = in.gcount();
+      if (n <= 0) break;
+      v1::BackupChunk chunk;
+      chunk.set_data(buffer.data(), static_cast<size_t>(n));
+      chunk.set_total_bytes(total);
+      if (ctx->IsCancelled() || !writer->Write(chunk)) s = ClientGone();
+    }
+  }
+  std::error_code ec;
+  std::filesystem::remove_all(tmpl, ec);
   return ToGrpcStatus(s);
 }
 

@@ -44,6 +44,8 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest* req, v1::ListTasksResponse* out) override;
 
   grpc::Status ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req, v1::Episode* out) override;
+  grpc::Status Backup(grpc::ServerContext* ctx, const v1::BackupRequest* req,
+                      grpc::ServerWriter<v1::BackupChunk>* writer) override;
   grpc::Status CreateEpisode(grpc::ServerContext* ctx, const v1::Episode* req, v1::Episode* out) override;
   grpc::Status GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req, v1::Episode* out) override;
   grpc::Status ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,

@@ -72,6 +72,13 @@ train = open(os.path.join(r, "heat-bread.training.txt")).read()
 assert "registered" in train, train[-500:]
 summary = open(os.path.join(r, "audit_summary.txt")).read()
 assert "decisions:" in summary and "heat-bread-1" in summary, summary
+import sqlite3
+backup = sqlite3.connect(os.path.join(r, "store-backup.db"))
+assert backup.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+decisions = backup.execute("SELECT count(*) FROM decisions").fetchone()[0]
+pending = backup.execute("SELECT count(*) FROM commands WHERE state = 8").fetchone()[0]
+assert decisions > 0 and pending == 0, (decisions, pending)
+print(f"store backup: integrity ok, {decisions} decisions, no command left PENDING")
 print("report ok: CR", cr)
 PY
 grep -q '"event":"window_labeled"' "$tmp/demo/var/logs/sim_controller_panda-rec-heat-bread.log" \

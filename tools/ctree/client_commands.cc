@@ -1,7 +1,9 @@
 // ctree as the services' client: store import, train, models, predict, audit,
 // explain, intervene, diagnose. Service errors reach the user as one readable line.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
@@ -65,6 +67,45 @@ absl::Status StoreImport(Args& a) {
     std::printf("imported %s: task %s, split %s, %d steps, %lld frames\n", e.episode_id().c_str(), e.task().c_str(),
                 e.split().c_str(), e.steps_size(), static_cast<long long>(e.num_frames()));
   }
+  return absl::OkStatus();
+}
+
+// A consistent copy of the store's database, streamed to FILE (written to FILE.tmp, fsync'ed,
+// renamed): restore by putting it in place of the store's --db file with the store stopped.
+absl::Status StoreBackup(Args& a) {
+  ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
+  const int dl = std::max(ClientDeadline(a), 600000);
+  ASSIGN_OR_RETURN(const std::string out, a.Required("out"));
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  const std::string tmp = out + ".tmp";
+  std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
+  if (!file) return absl::PermissionDeniedError(absl::StrCat("cannot write '", tmp, "'"));
+  auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
+  grpc::ClientContext ctx;
+  services::SetDeadline(&ctx, dl);
+  auto reader = stub->Backup(&ctx, v1::BackupRequest());
+  int64_t written = 0, total = 0;
+  const absl::Status read = services::ReadStream<v1::BackupChunk>("store.Backup", &ctx, reader.get(),
+                                                                  [&](const v1::BackupChunk& c) {
+                                                                    file.write(c.data().data(),
+                                                                               static_cast<std::streamsize>(c.data().size()));
+                                                                    written += static_cast<int64_t>(c.data().size());
+                                                                    total = c.total_bytes();
+                                                                    return static_cast<bool>(file);
+                                                                  });
+  file.close();
+  if (read.ok() && (!file || written != total || total == 0)) {
+    std::remove(tmp.c_str());
+    return absl::DataLossError(absl::StrCat("backup incomplete: ", written, " of ", total, " bytes written to '", tmp,
+                                            "'"));
+  }
+  if (!read.ok()) {
+    std::remove(tmp.c_str());
+    return read;
+  }
+  RETURN_IF_ERROR(util::CommitFileDurably(tmp, out));
+  std::printf("backup of the store (%lld bytes) written to %s; frame files are not part of it\n",
+              static_cast<long long>(written), out.c_str());
   return absl::OkStatus();
 }
 
@@ -459,6 +500,8 @@ std::vector<Command> ClientCommands() {
   return {
       {"store", "init-task", "register a simulated task's concept set and skill library (idempotent)",
        std::string("usage: ctree store init-task --task heat-bread\n") + kAddr, {}, StoreInitTask},
+      {"store", "backup", "a consistent copy of the store's database (SQLite online backup) to a local file",
+       std::string("usage: ctree store backup --out FILE\n") + kAddr, {}, StoreBackup},
       {"store", "import", "import episode directories (simulator format) into the store, atomically",
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",
