@@ -60,6 +60,10 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   if (!in.episode_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("frame episode_id", in.episode_id()));
   {
     std::lock_guard<std::mutex> lock(mu_);
+    if (!streams_.count({in.robot_id(), camera}) && streams_.size() >= options_.max_streams)
+      return absl::ResourceExhaustedError(absl::StrCat("ingest already follows ", streams_.size(),
+                                                       " camera streams (at most ", options_.max_streams,
+                                                       "); frame of ", in.robot_id(), "/", camera, " refused"));
     auto& st = State(in.robot_id(), camera);
     st.stats.set_received(st.stats.received() + 1);
     st.stats.set_open(true);
@@ -174,9 +178,15 @@ absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const s
   return s.latest;
 }
 
-v1::StreamStats IngestEngine::Stats(const std::string& robot, const std::string& camera) {
+v1::StreamStats IngestEngine::Stats(const std::string& robot, const std::string& camera_in) {
+  const std::string camera = camera_in.empty() ? "side" : camera_in;
   std::lock_guard<std::mutex> lock(mu_);
-  return State(robot, camera.empty() ? "side" : camera).stats;
+  auto it = streams_.find({robot, camera});
+  if (it != streams_.end()) return it->second.stats;
+  v1::StreamStats none;
+  none.set_robot_id(robot);
+  none.set_camera_id(camera);
+  return none;
 }
 
 std::vector<v1::StreamStats> IngestEngine::AllStats() {

@@ -37,6 +37,9 @@ struct IngestOptions {
   // A frame more than this far ahead of its stream's last sequence is refused (a forged
   // 2^63-1 would otherwise hold the "latest" slot against every real frame).
   int64_t max_sequence_gap = 100000;
+  // Distinct (robot, camera) streams kept; a frame of a new one beyond it is refused
+  // (RESOURCE_EXHAUSTED), so ids made up by a client cannot grow the table without bound.
+  size_t max_streams = 256;
 };
 
 // One camera stream as the ingest sees it: the robot and camera its first frame named and the

@@ -82,11 +82,30 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) return absl::UnavailableError("trainer is shutting down");
+    if (queue_.size() >= kMaxQueuedJobs)
+      return absl::ResourceExhaustedError(absl::StrCat(queue_.size(), " training jobs are already queued (at most ",
+                                                       kMaxQueuedJobs, "); wait for one to end or cancel one"));
+    ForgetEndedJobsLocked();
     jobs_[job->state.job_id()] = job;
+    job_order_.push_back(job->state.job_id());
     queue_.push_back(job);
   }
   cv_.notify_all();
   return job->state;
+}
+
+void TrainerEngine::ForgetEndedJobsLocked() {
+  for (auto it = job_order_.begin(); jobs_.size() >= kMaxKeptJobs && it != job_order_.end();) {
+    auto job = jobs_.find(*it);
+    if (job == jobs_.end()) {
+      it = job_order_.erase(it);
+    } else if (Terminal(job->second->state.state())) {
+      jobs_.erase(job);
+      it = job_order_.erase(it);
+    } else {
+      ++it;
+    }
+  }
 }
 
 absl::StatusOr<v1::TrainingJob> TrainerEngine::Get(const std::string& id) {

@@ -49,6 +49,11 @@ struct TrainerBackend {
 
 class TrainerEngine {
  public:
+  // Bounded memory: jobs waiting to run (Start beyond it is RESOURCE_EXHAUSTED), and jobs kept
+  // for Get / Watch (the oldest ended ones are forgotten first).
+  static constexpr size_t kMaxQueuedJobs = 16;
+  static constexpr size_t kMaxKeptJobs = 200;
+
   explicit TrainerEngine(TrainerBackend backend);
   ~TrainerEngine();
 
@@ -89,11 +94,14 @@ class TrainerEngine {
   // library (training_defaults), else 0.1 / 7.
   absl::StatusOr<v1::StartTrainingRequest> ResolveTaskDefaults(v1::StartTrainingRequest req) const;
   void Update(Job* job, const std::function<void(v1::TrainingJob*)>& fn);
+  // Drops the oldest ended jobs while kMaxKeptJobs are kept. mu_ held.
+  void ForgetEndedJobsLocked();
 
   TrainerBackend backend_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::map<std::string, std::shared_ptr<Job>> jobs_;
+  std::deque<std::string> job_order_;  // ids in the order they were started
   std::deque<std::shared_ptr<Job>> queue_;
   bool stop_ = false;
   std::thread worker_;

@@ -137,6 +137,26 @@ TEST(IngestEngine, IdsThatCouldForgeLogLinesOrPathsAreRefused) {
   engine.Stop();
 }
 
+TEST(IngestEngine, TheNumberOfStreamsIsBounded) {
+  IngestEngine engine({.persist = false, .max_streams = 2}, [](const v1::Frame& f) { return absl::StatusOr<v1::Frame>(f); });
+  for (const char* robot : {"panda-1", "panda-2"}) {
+    StreamCursor stream;
+    v1::Frame f = CameraFrame(1, 64, 48);
+    f.set_robot_id(robot);
+    ASSERT_TRUE(engine.Accept(f, stream).ok()) << robot;
+  }
+  StreamCursor third;
+  v1::Frame f = CameraFrame(1, 64, 48);
+  f.set_robot_id("panda-3");
+  const absl::Status s = engine.Accept(f, third);
+  EXPECT_EQ(s.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_THAT(std::string(s.message()), ::testing::HasSubstr("at most 2"));
+  EXPECT_EQ(engine.AllStats().size(), 2u);
+  EXPECT_EQ(engine.Stats("panda-9", "side").received(), 0) << "asking about a stream does not create it";
+  EXPECT_EQ(engine.AllStats().size(), 2u);
+  engine.Stop();
+}
+
 TEST(LogFields, InvalidUtf8IsReplacedNotThrown) {
   std::string line;
   EXPECT_NO_THROW(line = LogFields({{"error", std::string("bad \xff\xfe bytes")}}));
