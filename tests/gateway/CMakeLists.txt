@@ -1,7 +1,7 @@
 # The robot gateway: the core against fakes (unit), the gRPC surface with fake
 # controllers (service), and the closed loop with every service and the simulated
 # controller as processes (service).
-ct_add_test(NAME gateway_core_test SOURCES gateway_core_test.cc LIBS ct_gateway_core LABELS "unit")
+ct_add_test(NAME gateway_core_test SOURCES gateway_core_test.cc gateway_safety_test.cc LIBS ct_gateway_core LABELS "unit")
 ct_add_test(NAME gateway_service_test SOURCES gateway_service_test.cc
   LIBS ct_gateway_core ct_controller_client LABELS "service")
 ct_add_test(NAME sim_cell_test SOURCES sim_cell_test.cc LIBS ct_sim_cell LABELS "unit")

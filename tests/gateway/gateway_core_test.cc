@@ -1,5 +1,5 @@
 // GatewayCore without gRPC: fake peers (store, ingest, policy) and a fake controller on a
-// fake link. Sessions, the command table's guarantees, e-stop, episode modes, pause/step,
+// fake link (gateway_core_fixture.h). Sessions, the command table's guarantees, episode modes, pause/step,
 // deadlines and the event stream.
 #include "services/gateway/gateway_core.h"
 
@@ -16,6 +16,7 @@
 #include "common/util/csv.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/gateway/gateway_core_fixture.h"
 #include "tests/gateway/gateway_fakes.h"
 
 namespace concepttree::services {
@@ -26,192 +27,13 @@ using testing::FakePeers;
 using testing::WaitFor;
 using testing::Clock;
 
-class FakeLink : public ControllerLink {
- public:
-  bool Send(const v1::GatewayMessage& m, bool urgent) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (closed_) return false;
-    if (urgent)
-      inbox_.push_front(m);
-    else
-      inbox_.push_back(m);
-    all_.push_back(m);
-    return true;
-  }
-  void Close(const absl::Status& s) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (!closed_) close_status_ = s;
-    closed_ = true;
-  }
-  std::optional<v1::GatewayMessage> Pop() {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (inbox_.empty()) return std::nullopt;
-    auto m = inbox_.front();
-    inbox_.pop_front();
-    return m;
-  }
-  std::vector<v1::GatewayMessage> All() {
-    std::lock_guard<std::mutex> lock(mu_);
-    return all_;
-  }
-  std::vector<v1::SkillCommand> Commands() {
-    std::vector<v1::SkillCommand> out;
-    for (const auto& m : All())
-      if (m.has_command()) out.push_back(m.command());
-    return out;
-  }
-  bool closed() {
-    std::lock_guard<std::mutex> lock(mu_);
-    return closed_;
-  }
-  absl::Status close_status() {
-    std::lock_guard<std::mutex> lock(mu_);
-    return close_status_;
-  }
-
- private:
-  std::mutex mu_;
-  std::deque<v1::GatewayMessage> inbox_;
-  std::vector<v1::GatewayMessage> all_;
-  bool closed_ = false;
-  absl::Status close_status_;
-};
-
-// Behaviour of the fake controller.
-struct ControllerScript {
-  int execute_ms = 5;                  // time per skill
-  bool finish = true;                  // false: never reports a final state
-  bool answer_cancel = true;           // CANCELED on a cancel
-  bool heartbeat = true;
-  std::string complete_after_skill;    // SUCCEEDED with task_complete after this skill
-  std::set<std::string> abort_skills;  // ABORTED with a reason
-};
-
-class FakeController {
- public:
-  FakeController(GatewayCore* core, std::string robot, std::vector<std::string> skills, ControllerScript script = {})
-      : core_(core), link_(std::make_shared<FakeLink>()), script_(std::move(script)) {
-    v1::RegisterController reg;
-    reg.set_robot_id(robot);
-    for (const auto& s : skills) reg.add_skills(s);
-    reg.set_heartbeat_ms(20);
-    auto s = core_->Register(reg, link_);
-    EXPECT_TRUE(s.ok()) << s.status();
-    if (s.ok()) session_ = *s;
-    thread_ = std::thread([this] { Loop(); });
-  }
-  ~FakeController() {
-    stop_ = true;
-    thread_.join();
-  }
-  FakeLink* link() { return link_.get(); }
-  const std::string& session() const { return session_; }
-  void Silence() { silent_ = true; }
-
- private:
-  void Send(const v1::ControllerMessage& m) {
-    if (!silent_) (void)core_->OnMessage(session_, m);
-  }
-  void Update(const std::string& id, v1::CommandState st, const std::string& reason = "", bool complete = false) {
-    v1::ControllerMessage m;
-    m.mutable_update()->set_command_id(id);
-    m.mutable_update()->set_state(st);
-    m.mutable_update()->set_reason(reason);
-    m.mutable_update()->set_at_observation_pose(true);
-    m.mutable_update()->set_task_complete(complete);
-    Send(m);
-  }
-  void Loop() {
-    auto next_beat = Clock::now();
-    std::optional<v1::SkillCommand> running;
-    Clock::time_point done_at;
-    while (!stop_) {
-      if (script_.heartbeat && Clock::now() >= next_beat) {
-        v1::ControllerMessage hb;
-        hb.mutable_heartbeat()->set_at_observation_pose(!running);
-        Send(hb);
-        next_beat = Clock::now() + std::chrono::milliseconds(10);
-      }
-      while (auto m = link_->Pop()) {
-        if (m->has_begin_episode()) {
-          v1::ControllerMessage r;
-          r.mutable_ready()->set_episode_id(m->begin_episode().episode_id());
-          r.mutable_ready()->set_ok(true);
-          r.mutable_ready()->set_at_observation_pose(true);
-          Send(r);
-        } else if (m->has_command()) {
-          Update(m->command().command_id(), v1::COMMAND_STATE_ACCEPTED);
-          running = m->command();
-          done_at = Clock::now() + std::chrono::milliseconds(script_.execute_ms);
-        } else if (m->has_cancel() && running && m->cancel().command_id() == running->command_id()) {
-          if (script_.answer_cancel) {
-            Update(running->command_id(), v1::COMMAND_STATE_CANCELED, "canceled: " + m->cancel().reason());
-            running.reset();
-          }
-        } else if (m->has_estop()) {
-          if (running) Update(running->command_id(), v1::COMMAND_STATE_CANCELED, "e-stop");
-          running.reset();
-        }
-      }
-      if (running && script_.finish && Clock::now() >= done_at) {
-        const std::string skill = running->skill();
-        if (script_.abort_skills.count(skill))
-          Update(running->command_id(), v1::COMMAND_STATE_ABORTED, "precondition: " + skill);
-        else
-          Update(running->command_id(), v1::COMMAND_STATE_SUCCEEDED, "", skill == script_.complete_after_skill);
-        running.reset();
-      } else if (running) {
-        v1::ControllerMessage m;
-        m.mutable_update()->set_command_id(running->command_id());
-        m.mutable_update()->set_state(v1::COMMAND_STATE_EXECUTING);
-        m.mutable_update()->set_progress(0.5);
-        Send(m);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-  }
-
-  GatewayCore* core_;
-  std::shared_ptr<FakeLink> link_;
-  ControllerScript script_;
-  std::string session_;
-  std::atomic<bool> stop_{false};
-  std::atomic<bool> silent_{false};
-  std::thread thread_;
-};
-
-GatewayOptions FastOptions() {
-  GatewayOptions o;
-  o.heartbeat_ms = 20;
-  o.lost_after_heartbeats = 5;
-  // Not 100 ms: on a loaded host the fake controller's thread can stall that long, and
-  // a lost session would end the episode under test. Lost detection itself is tested
-  // (ASilentControllerIsMarkedLost waits 3 s; gateway_rooms_test uses an injected clock).
-  o.min_lost_after_ms = 1000;
-  o.observation_timeout_ms = 2000;
-  o.frame_wait_ms = 500;
-  o.stored_frame_wait_ms = 50;
-  o.cancel_grace_ms = 200;
-  return o;
-}
-
-// Where the runner of `episode_id` is; kEnded for an unknown episode.
-RunnerPhase PhaseOf(const GatewayCore& core, const std::string& episode_id) {
-  auto p = core.EpisodePhase(episode_id);
-  return p.ok() ? *p : RunnerPhase::kEnded;
-}
-
-const std::vector<std::string> kSkills = {"open(box)", "move(ball, box)", "close(box)"};
-
-v1::RunEpisodeRequest Request(v1::EpisodeMode mode, int max_steps = 0) {
-  v1::RunEpisodeRequest r;
-  r.set_task("t");
-  r.set_robot_id("r1");
-  r.set_mode(mode);
-  r.set_max_steps(max_steps);
-  r.set_command_timeout_ms(2000);
-  return r;
-}
+using gateway_test::ControllerScript;
+using gateway_test::FakeController;
+using gateway_test::FakeLink;
+using gateway_test::FastOptions;
+using gateway_test::kSkills;
+using gateway_test::PhaseOf;
+using gateway_test::Request;
 
 TEST(GatewayCore, SkillArguments) {
   EXPECT_EQ(SkillArguments("move(mango, fridge)"), (std::vector<std::string>{"mango", "fridge"}));
@@ -324,22 +146,6 @@ TEST(GatewayCore, AutonomousEpisodeSendsEveryCommandOnceInOrder) {
   }
 }
 
-// Fail closed: a command the store cannot record is never sent.
-TEST(GatewayCore, ACommandTheStoreCannotRecordIsNotSent) {
-  FakePeers peers;
-  peers.store_down = true;
-  GatewayCore core(FastOptions(), peers.Make());
-  FakeController ctl(&core, "r1", kSkills);
-  auto report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS, 3), nullptr);
-  ASSERT_TRUE(report.ok()) << report.status();
-  ASSERT_EQ(report->steps_size(), 1);
-  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
-  EXPECT_THAT(report->steps(0).reason(), HasSubstr("the store did not take the command's record"));
-  EXPECT_THAT(report->end_reason(), HasSubstr("rejected"));
-  EXPECT_TRUE(ctl.link()->Commands().empty()) << "nothing moves that is not recorded";
-  EXPECT_TRUE(core.ListRobots()[0].command_id().empty()) << "the robot is free again";
-}
-
 TEST(GatewayCore, AbortedSkillEndsAnAutonomousEpisode) {
   FakePeers peers;
   GatewayCore core(FastOptions(), peers.Make());
@@ -371,23 +177,6 @@ TEST(GatewayCore, SkillOutsideTheLibraryOrTheControllerIsNeverSent) {
   report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
   ASSERT_TRUE(report.ok());
   EXPECT_THAT(report->steps(0).reason(), HasSubstr("not among the skills the controller"));
-  EXPECT_TRUE(ctl.link()->Commands().empty());
-}
-
-TEST(GatewayCore, StaleDecisionFrameIsNotSent) {
-  FakePeers peers;
-  peers.frame_age_ms = 5000;
-  GatewayCore core(FastOptions(), peers.Make());
-  FakeController ctl(&core, "r1", kSkills);
-  auto report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
-  ASSERT_TRUE(report.ok());
-  ASSERT_EQ(report->steps_size(), 1);
-  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
-  EXPECT_THAT(report->steps(0).reason(), HasSubstr("ms old (limit 2000 ms)"));
-  ASSERT_EQ(peers.stored_commands.size(), 1u) << "the refusal is stored with its reason";
-  EXPECT_EQ(peers.stored_commands[0].state(), v1::COMMAND_STATE_REJECTED);
-  EXPECT_THAT(peers.stored_commands[0].reason(), HasSubstr("ms old (limit 2000 ms)"));
-  EXPECT_EQ(peers.stored_commands[0].decision_id(), report->steps(0).decision_id());
   EXPECT_TRUE(ctl.link()->Commands().empty());
 }
 
@@ -484,117 +273,6 @@ TEST(GatewayCore, SupervisedWaitsForApprovalAndStoresTheOverride) {
   const auto cmds = ctl.link()->Commands();
   ASSERT_EQ(cmds.size(), 2u);
   EXPECT_EQ(cmds[1].skill(), "close(box)");
-}
-
-TEST(GatewayCore, EStopPreemptsAndLatchesUntilReset) {
-  FakePeers peers;
-  GatewayCore core(FastOptions(), peers.Make());
-  ControllerScript script;
-  script.finish = false;  // the first command runs until stopped
-  FakeController ctl(&core, "r1", kSkills, script);
-  absl::StatusOr<v1::EpisodeReport> report;
-  std::thread runner([&] { report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr); });
-  ASSERT_TRUE(WaitFor([&] { return ctl.link()->Commands().size() == 1; }));
-  // Queue something behind the e-stop: it must still be delivered first.
-  EXPECT_EQ(core.EStop("r1", "hand in the workspace"), 1);
-  runner.join();
-  ASSERT_TRUE(report.ok());
-  EXPECT_THAT(report->end_reason(), HasSubstr("e-stop: hand in the workspace"));
-  ASSERT_EQ(report->steps_size(), 1);
-  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_CANCELED);
-  auto res = core.GetResult(report->steps(0).command_id());
-  ASSERT_TRUE(res.ok());
-  EXPECT_EQ(res->state(), v1::COMMAND_STATE_CANCELED);
-  bool saw_estop = false;
-  for (const auto& m : ctl.link()->All()) saw_estop |= m.has_estop();
-  EXPECT_TRUE(saw_estop);
-  EXPECT_TRUE(core.ListRobots()[0].estopped());
-
-  // Latched: nothing runs, nothing is sent.
-  auto again = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
-  EXPECT_EQ(again.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_THAT(std::string(again.status().message()), HasSubstr("latched"));
-  {
-    const auto robots = core.ListRobots();
-    ASSERT_EQ(robots.size(), 1u);
-    EXPECT_TRUE(robots[0].estopped());
-    EXPECT_TRUE(robots[0].episode_id().empty()) << "the refused episode never started";
-    EXPECT_TRUE(robots[0].command_id().empty()) << "nothing in flight";
-  }
-  EXPECT_EQ(ctl.link()->Commands().size(), 1u);
-
-  // A global e-stop cannot be reset per robot; its reset leaves r1's own latch.
-  core.EStop("", "everything");
-  EXPECT_EQ(core.ResetEStop("r1", "bob").code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_EQ(core.ResetEStop("", "").code(), absl::StatusCode::kInvalidArgument) << "a reset names its operator";
-  ASSERT_TRUE(core.ResetEStop("", "bob", "cell checked").ok());
-  EXPECT_TRUE(core.ListRobots()[0].estopped()) << "latched for its own reason";
-  ASSERT_TRUE(core.ResetEStop("r1", "bob", "hand out of the workspace").ok());
-  EXPECT_FALSE(core.ListRobots()[0].estopped());
-}
-
-// The kill -9: the latch is in a file written before EStop returns, so a gateway that
-// dies and starts again (a new GatewayCore on the same file) still refuses to move the robot
-// and tells it to stop as soon as it reconnects. A reset that cannot be recorded is refused.
-TEST(GatewayCore, TheEStopSurvivesAGatewayRestart) {
-  char tmpl[] = "/tmp/ct_gateway_estop_XXXXXX";
-  ASSERT_NE(mkdtemp(tmpl), nullptr);
-  GatewayOptions options = FastOptions();
-  const std::string dir = std::string(tmpl) + "/state";
-  std::filesystem::create_directory(dir);
-  options.estop_state_path = dir + "/estop.json";
-  FakePeers peers;
-  {
-    GatewayCore before(options, peers.Make());
-    before.EStop("r1", "hand in the workspace");
-  }  // no clean shutdown is needed: the file was complete when EStop returned
-  GatewayCore after(options, peers.Make());
-  auto link = std::make_shared<FakeLink>();
-  v1::RegisterController reg;
-  reg.set_robot_id("r1");
-  reg.add_skills("open(box)");
-  ASSERT_TRUE(after.Register(reg, link).ok());
-  bool told_to_stop = false;
-  for (const auto& m : link->All()) told_to_stop |= m.has_estop();
-  EXPECT_TRUE(told_to_stop);
-  auto refused = after.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS), nullptr);
-  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("hand in the workspace"));
-
-  // The state directory is replaced by a plain file (ENOTDIR, also for root): the reset cannot
-  // be recorded, so it does not happen.
-  std::filesystem::remove_all(dir);
-  ASSERT_TRUE(util::WriteFile(dir, "not a directory").ok());
-  const absl::Status s = after.ResetEStop("r1", "bob", "checked");
-  EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
-  EXPECT_THAT(std::string(s.message()), HasSubstr("stays latched"));
-  EXPECT_TRUE(after.ListRobots()[0].estopped());
-  std::filesystem::remove(dir);
-  std::filesystem::create_directory(dir);
-  ASSERT_TRUE(after.ResetEStop("r1", "bob", "checked").ok());
-  EXPECT_FALSE(after.ListRobots()[0].estopped());
-  GatewayCore third(options, peers.Make());
-  EXPECT_TRUE(third.ListRobots().empty() || !third.ListRobots()[0].estopped());
-  std::filesystem::remove_all(tmpl);
-}
-
-TEST(GatewayCore, AnEStoppedRobotStaysStoppedWhenItReconnects) {
-  FakePeers peers;
-  GatewayCore core(FastOptions(), peers.Make());
-  core.EStop("r9", "before it ever connected");
-  auto link = std::make_shared<FakeLink>();
-  v1::RegisterController reg;
-  reg.set_robot_id("r9");
-  reg.add_skills("open(box)");
-  ASSERT_TRUE(core.Register(reg, link).ok());
-  // Heartbeats (every 20 ms here) may interleave under load; what matters is the order of the
-  // rest: the acceptance, then the latched e-stop, and nothing else.
-  std::vector<v1::GatewayMessage> all;
-  for (const auto& m : link->All())
-    if (!m.has_heartbeat()) all.push_back(m);
-  ASSERT_EQ(all.size(), 2u);
-  EXPECT_TRUE(all[0].has_accepted());
-  EXPECT_TRUE(all[1].has_estop());
 }
 
 TEST(GatewayCore, DeadlineCancelsOnTheStream) {
@@ -700,60 +378,6 @@ TEST(GatewayCore, RunEpisodeRefusesWhatItCannotRun) {
   EXPECT_THAT(std::string(r.status().message()), HasSubstr("did not register skill 'move(ball, box)'"));
   req.clear_task();
   EXPECT_EQ(core.RunEpisode(req, nullptr).status().code(), absl::StatusCode::kInvalidArgument);
-}
-
-TEST(GatewayCore, RequestLimitsAndIdsAreBounded) {
-  FakePeers peers;
-  GatewayCore core(FastOptions(), peers.Make());
-  FakeController ctl(&core, "r1", kSkills);
-  const auto refused = [&](const v1::RunEpisodeRequest& req) {
-    auto r = core.RunEpisode(req, nullptr);
-    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-    return std::string(r.status().message());
-  };
-  auto req = Request(v1::EPISODE_MODE_AUTONOMOUS, 1001);
-  EXPECT_THAT(refused(req), HasSubstr("max_steps is 1001; at most 1000"));
-  req = Request(v1::EPISODE_MODE_SUPERVISED);
-  req.set_approval_timeout_ms(2000000000);
-  EXPECT_THAT(refused(req), HasSubstr("approval_timeout_ms"));
-  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
-  req.set_max_frame_age_ms(600000);
-  EXPECT_THAT(refused(req), HasSubstr("max_frame_age_ms is 600000; at most 60000"));
-  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
-  req.set_command_timeout_ms(3600000);
-  EXPECT_THAT(refused(req), HasSubstr("command_timeout_ms"));
-  req = Request(v1::EPISODE_MODE_AUTONOMOUS);
-  req.set_episode_id("ep\n{\"event\":\"estop_reset\"}");
-  EXPECT_THAT(refused(req), HasSubstr("episode_id has character 10"));
-  EXPECT_TRUE(ctl.link()->Commands().empty());
-  EXPECT_TRUE(peers.predictions.empty());
-}
-
-// The operator's verdict does not make an old decision frame acceptable: its age is taken
-// when the decision is made and checked before the approved skill is sent.
-TEST(GatewayCore, SupervisedStaleDecisionFrameIsNotSentEvenWhenApproved) {
-  FakePeers peers;
-  peers.frame_age_ms = 5000;
-  GatewayCore core(FastOptions(), peers.Make());
-  FakeController ctl(&core, "r1", kSkills);
-  auto req = Request(v1::EPISODE_MODE_SUPERVISED, 1);
-  req.set_episode_id("sup-stale");
-  absl::StatusOr<v1::EpisodeReport> report;
-  std::thread runner([&] { report = core.RunEpisode(req, nullptr); });
-  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "sup-stale") == RunnerPhase::kAwaitingVerdict; }));
-  v1::ApproveRequest ap;
-  ap.set_episode_id("sup-stale");
-  ap.set_decision_id("d-1");
-  ap.set_operator_id("alice");
-  absl::StatusOr<v1::ApproveResponse> a;
-  ASSERT_TRUE(WaitFor([&] { return (a = core.Approve(ap)).ok(); })) << a.status();
-  runner.join();
-  ASSERT_TRUE(report.ok()) << report.status();
-  ASSERT_EQ(report->steps_size(), 1);
-  EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
-  EXPECT_THAT(report->steps(0).reason(), HasSubstr("ms old (limit 2000 ms)"));
-  EXPECT_GE(report->steps(0).frame_age_ms(), 5000);
-  EXPECT_TRUE(ctl.link()->Commands().empty());
 }
 
 }  // namespace
