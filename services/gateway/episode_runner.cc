@@ -316,6 +316,8 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   }
   if (c->final()) return c->result;
   stop = state_->StopReasonLocked(*e_, client_gone_);
+  if (stop.empty() && robot->session_id != pending.session_id())
+    stop = "the controller reconnected while the command was being recorded";
   if (!stop.empty()) {
     state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, absl::StrCat("not sent: ", stop));
     return c->result;
