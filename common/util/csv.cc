@@ -134,11 +134,18 @@ absl::Status WriteFile(const std::string& path, std::string_view content) {
   return absl::OkStatus();
 }
 
+namespace {
+
+// UNAVAILABLE naming the failed step of a durable write and errno.
+absl::Status DurableWriteError(const std::string& step, const std::string& path) {
+  return absl::UnavailableError(absl::StrCat("cannot ", step, " for '", path, "': ", std::strerror(errno)));
+}
+
+}  // namespace
+
 absl::Status WriteFileDurably(const std::string& path, std::string_view content) {
   const std::string tmp = path + ".tmp";
-  const auto failed = [&](const std::string& step) {
-    return absl::UnavailableError(absl::StrCat("cannot ", step, " for '", path, "': ", std::strerror(errno)));
-  };
+  const auto failed = [&](const std::string& step) { return DurableWriteError(step, path); };
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return failed("create " + tmp);
   size_t written = 0;
@@ -157,9 +164,7 @@ absl::Status WriteFileDurably(const std::string& path, std::string_view content)
 }
 
 absl::Status CommitFileDurably(const std::string& tmp, const std::string& path) {
-  const auto failed = [&](const std::string& step) {
-    return absl::UnavailableError(absl::StrCat("cannot ", step, " for '", path, "': ", std::strerror(errno)));
-  };
+  const auto failed = [&](const std::string& step) { return DurableWriteError(step, path); };
   const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return failed("open " + tmp);
   const int synced = ::fsync(fd);

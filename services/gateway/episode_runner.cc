@@ -299,29 +299,9 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   c->result.set_session_id(robot->session_id);
   c->result.set_sequence(robot->next_sequence++);
   c->result.set_state(v1::COMMAND_STATE_PENDING);
-  // The robot is reserved for this command while it is recorded ahead of sending; an e-stop
-  // in that time finalizes it (CANCELED) and it is never sent.
   state_->ledger.Insert(c);
   robot->command_id = c->result.command_id();
-  const v1::CommandResult pending = c->result;
-  lock.unlock();
-  const absl::Status recorded = RecordAhead(pending);
-  lock.lock();
-  robot = state_->sessions.FindRobot(e_->robot_id);
-  if (!recorded.ok()) {
-    state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED,
-                           absl::StrCat("not sent: the store did not take the command's record (", recorded.message(),
-                                        "); nothing moves that is not recorded"));
-    return c->result;
-  }
-  if (c->final()) return c->result;
-  stop = state_->StopReasonLocked(*e_, client_gone_);
-  if (stop.empty() && robot->session_id != pending.session_id())
-    stop = "the controller reconnected while the command was being recorded";
-  if (!stop.empty()) {
-    state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, absl::StrCat("not sent: ", stop));
-    return c->result;
-  }
+  if (!RecordAheadLocked(lock, c.get())) return c->result;
   c->result.set_state(v1::COMMAND_STATE_SENT);
   c->deadline = state_->Now() + std::chrono::milliseconds(e_->command_timeout_ms);
   v1::GatewayMessage m;
@@ -350,6 +330,28 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
                          {"episode_id", e_->id}, {"step", step}}));
   AwaitFinalLocked(lock, c.get(), robot);
   return c->result;
+}
+
+// The robot is reserved for `c` (its command_id) while the PENDING record is written without
+// the lock; an e-stop or a lost session in that time finalizes `c` itself.
+bool EpisodeRunner::RecordAheadLocked(std::unique_lock<std::mutex>& lock, CommandRecord* c) {
+  const v1::CommandResult pending = c->result;
+  lock.unlock();
+  const absl::Status recorded = RecordAhead(pending);
+  lock.lock();
+  if (c->final()) return false;
+  std::string stop;
+  if (!recorded.ok()) {
+    stop = absl::StrCat("the store did not take the command's record (", recorded.message(),
+                        "); nothing moves that is not recorded");
+  } else {
+    stop = state_->StopReasonLocked(*e_, client_gone_);
+    if (stop.empty() && state_->sessions.FindRobot(e_->robot_id)->session_id != pending.session_id())
+      stop = "the controller reconnected while the command was being recorded";
+  }
+  if (stop.empty()) return true;
+  state_->FinalizeLocked(c, v1::COMMAND_STATE_REJECTED, absl::StrCat("not sent: ", stop));
+  return false;
 }
 
 // E-stop and a lost controller finalize the command themselves; an abort or a deadline

@@ -102,9 +102,8 @@ absl::StatusOr<EStopLatch> EStopLatch::FromJson(const std::string& text) {
 EStopLatch EStopLatch::LoadOrLatchAll(const std::string& path, std::string* warning) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec) && !ec) return EStopLatch();
-  absl::StatusOr<EStopLatch> latch = absl::UnavailableError("not read");
-  absl::StatusOr<std::string> text = util::ReadFile(path);
-  latch = text.ok() ? FromJson(*text) : absl::StatusOr<EStopLatch>(text.status());
+  const absl::StatusOr<std::string> text = util::ReadFile(path);
+  absl::StatusOr<EStopLatch> latch = text.ok() ? FromJson(*text) : text.status();
   if (latch.ok()) return *std::move(latch);
   *warning = absl::StrCat("e-stop state '", path, "' unreadable (", latch.status().message(),
                           "); every robot stays stopped until an operator resets");

@@ -7,7 +7,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/encoder/encoder.h"
-#include "common/metrics/episode_metrics.h"
 #include "common/pipeline/concept_tree.h"
 #include "common/pipeline/frames.h"
 #include "common/pipeline/training_data.h"

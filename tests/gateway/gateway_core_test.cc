@@ -8,12 +8,8 @@
 #include <deque>
 #include <map>
 #include <set>
-#include <filesystem>
 #include <thread>
 
-#include <stdlib.h>
-
-#include "common/util/csv.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/gateway/gateway_core_fixture.h"

@@ -17,7 +17,7 @@
 #include "common/util/status_macros.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "services/common/server.h"
-#include "tests/services/listening_address.h"
+#include "tests/services/service_process.h"
 
 namespace concepttree::testing {
 
@@ -103,17 +103,7 @@ absl::Status LocalStack::Launch(const std::string& name) {
   const std::string log = data_dir_ + "/" + name + ".log";
   std::error_code ec;
   const auto before = std::filesystem::exists(log, ec) ? std::filesystem::file_size(log, ec) : 0;
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    dup2(fd, 1);
-    dup2(fd, 2);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
+  const pid_t pid = SpawnWithLog(args, log);
   pids_[name] = pid;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   std::string bound;

@@ -26,7 +26,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "gtest/gtest.h"
-#include "tests/services/listening_address.h"
+#include "tests/services/service_process.h"
 
 namespace {
 
@@ -95,17 +95,7 @@ class Services : public ::testing::Test {
     if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", addr("policy")});
     if (name == "gateway") args.insert(args.end(), {"--ingest", addr("ingest"), "--estop_state", *dir_ + "/estop.json"});
     p.log = *dir_ + "/" + name + ".log";
-    p.pid = fork();
-    if (p.pid == 0) {
-      const int fd = open(p.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
+    p.pid = concepttree::testing::SpawnWithLog(args, p.log);
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     while (p.address.empty() || Health(p.address, "") != grpc::health::v1::HealthCheckResponse::SERVING) {
       ASSERT_LT(std::chrono::steady_clock::now(), until) << name << " did not become healthy (log " << p.log << ")";

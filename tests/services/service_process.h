@@ -1,4 +1,6 @@
-// The address a service binary started with `--listen 127.0.0.1:0` actually bound, read from
+// A service binary as a test's subprocess: SpawnWithLog starts it with stdout and stderr
+// appended to a log file, and ListeningAddressInLog gives the address it actually bound when
+// started with `--listen 127.0.0.1:0`, read from
 // the `"event":"listening"` line it writes to its log (services/common/server.cc). Binding
 // port 0 lets the kernel pick the port at bind time, so two tests running side by side can
 // never be handed the same port (picking a free port first and passing it on is a race: the
@@ -6,10 +8,15 @@
 // Header-only so that the reflection test, which links no service library, can use it.
 #pragma once
 
+#include <fcntl.h>
+#include <sys/types.h>
+#include <unistd.h>
+
 #include <cstddef>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace concepttree::testing {
 
@@ -28,6 +35,23 @@ inline std::string ListeningAddressInLog(const std::string& log_path, size_t ski
     if (end != std::string::npos) return line.substr(begin, end - begin);
   }
   return "";
+}
+
+// Forks and execs args[0] with `args`; its stdout and stderr go to the end of `log`. The pid
+// (the child exits 127 when args[0] cannot be run).
+inline pid_t SpawnWithLog(std::vector<std::string> args, const std::string& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
 }
 
 }  // namespace concepttree::testing
