@@ -13,6 +13,8 @@ PACKAGES=(
   libprotobuf-dev protobuf-compiler
   # services
   libgrpc++-dev protobuf-compiler-grpc libsqlite3-dev sqlite3
+  # development certificates for mutual TLS (scripts/make_certs.sh; auth tests)
+  openssl
   # tests and benchmarks
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   # independent references used by the tests (run with /usr/bin/python3)

@@ -11,4 +11,7 @@ spec:
       containers:
         - name: train
           image: concepttree:dev
-          command: ["ctree", "train", "--task", "heat-bread", "--trainer", "trainer:50055", "--activate"]
+          command: ["ctree", "train", "--task", "heat-bread", "--trainer", "trainer:50055", "--activate",
+                    "--tls-dir", "/certs", "--identity", "operator"]
+          volumeMounts: [{name: certs, mountPath: /certs, readOnly: true}]
+      volumes: [{name: certs, secret: {secretName: concepttree-certs}}]

@@ -88,7 +88,7 @@ absl::StatusOr<std::unique_ptr<ServiceHost>> ServiceHost::BuildAndStart(const Se
   std::unique_ptr<ServiceHost> host(new ServiceHost);
   host->options_ = options;
   grpc::ServerBuilder b;
-  b.AddListeningPort(options.listen_address, grpc::InsecureServerCredentials(), &host->port_);
+  b.AddListeningPort(options.listen_address, ServerCredentialsFor(options.security, options.name), &host->port_);
   b.SetMaxReceiveMessageSize(options.max_message_bytes);
   b.SetMaxSendMessageSize(options.max_message_bytes);
   b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
@@ -111,7 +111,8 @@ absl::StatusOr<std::unique_ptr<ServiceHost>> ServiceHost::BuildAndStart(const Se
     health->SetServingStatus(true);
     for (const auto& n : options.health_names) health->SetServingStatus(n, true);
   }
-  LogLine(options.name, absl::StrFormat("\"event\":\"listening\",\"address\":\"%s\"", JsonEscape(host->address())));
+  LogLine(options.name, absl::StrFormat("\"event\":\"listening\",\"address\":\"%s\",\"tls\":%s",
+                                       JsonEscape(host->address()), options.security.tls ? "true" : "false"));
   return host;
 }
 
@@ -167,12 +168,17 @@ absl::Status FromGrpcStatus(const grpc::Status& s, const std::string& what) {
 }
 
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_bytes) {
+  return MakeChannel(address, ClientSecurity(), max_message_bytes);
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, const Security& security,
+                                           int max_message_bytes) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(max_message_bytes);
   args.SetMaxSendMessageSize(max_message_bytes);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
-  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  return grpc::CreateCustomChannel(address, ChannelCredentialsFor(security), args);
 }
 
 void SetDeadline(grpc::ClientContext* ctx, int ms) {

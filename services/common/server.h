@@ -21,6 +21,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "services/common/security.h"
 
 namespace concepttree::services {
 
@@ -34,6 +35,8 @@ struct ServerOptions {
   bool log_requests = true;
   // Names reported SERVING by grpc.health.v1 besides "" (e.g. "concepttree.v1.StoreService").
   std::vector<std::string> health_names;
+  // TLS and the per-RPC role check (security.h); plaintext when security.tls is empty.
+  Security security;
 };
 
 class ServiceHost {
@@ -68,8 +71,12 @@ void BlockTerminationSignals();
 grpc::Status ToGrpcStatus(const absl::Status& s);
 absl::Status FromGrpcStatus(const grpc::Status& s, const std::string& what);
 
-// A client channel with the same message limits and keepalive as the servers.
+// A client channel with the same message limits and keepalive as the servers, and this
+// process's client credentials (SetClientSecurity; plaintext until set).
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_bytes = 64 << 20);
+// The same with explicit credentials (a process with two identities, e.g. robot and labeler).
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, const Security& security,
+                                           int max_message_bytes = 64 << 20);
 // Sets a deadline `ms` from now on a client context.
 void SetDeadline(grpc::ClientContext* ctx, int ms);
 

@@ -3,6 +3,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/common/store_model_source.h"
 #include "services/concept/concept_service.h"
 
@@ -23,6 +24,13 @@ int main(int argc, char** argv) {
   }
   cs::ServerOptions opt = cs::ServerOptionsFrom(*cfg, "concept", cs::kDefaultConcept);
   if (!absl::GetFlag(FLAGS_listen).empty()) opt.listen_address = absl::GetFlag(FLAGS_listen);
+  const std::vector<std::string> peer_addresses = {
+      cs::PeerAddress(absl::GetFlag(FLAGS_store), cfg->peers().store(), cs::kDefaultStore),
+  };
+  if (auto s = cs::ApplyServiceSecurity(*cfg, peer_addresses, &opt); !s.ok()) {
+    std::fprintf(stderr, "concept_service: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   opt.health_names = {"concepttree.v1.ConceptService"};
   const int deadline = absl::GetFlag(FLAGS_deadline_ms) > 0 ? absl::GetFlag(FLAGS_deadline_ms) : cs::ClientDeadlineMs(*cfg);
   auto store = std::shared_ptr<concepttree::v1::StoreService::StubInterface>(concepttree::v1::StoreService::NewStub(

@@ -89,9 +89,7 @@ absl::StatusOr<std::string> GatewayCore::Register(const v1::RegisterController& 
     r->link->Send(accepted, false);
     if (state_.latch.Latched(r->robot_id)) {
       // A reconnecting robot learns at once that it must stay stopped.
-      v1::GatewayMessage stop;
-      stop.mutable_estop()->set_reason(state_.latch.StopMessage(r->robot_id));
-      r->link->Send(stop, true);
+      state_.SendStopLocked(r, state_.latch.StopMessage(r->robot_id));
     }
     state_.Log(LogFields({{"event", "controller_registered"},
                           {"robot_id", r->robot_id},
@@ -144,8 +142,20 @@ absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::Con
       ApplyUpdateLocked(r, session_id, m.update(), &error);
       if (!error.ok()) return error;
       break;
+    case v1::ControllerMessage::kEstopAck:
+      if (m.estop_ack().estop_id().empty() || m.estop_ack().estop_id() != r->estop_id) {
+        state_.Log(LogFields({{"event", "stale_estop_ack"}, {"robot_id", r->robot_id},
+                              {"estop_id", m.estop_ack().estop_id()}}));
+        break;
+      }
+      if (!r->estop_acknowledged)
+        state_.Log(LogFields({{"event", "estop_acknowledged"}, {"robot_id", r->robot_id}, {"estop_id", r->estop_id},
+                              {"latency_ms", std::chrono::duration_cast<std::chrono::milliseconds>(
+                                                 state_.Now() - r->estop_sent).count()}}));
+      r->estop_acknowledged = true;
+      break;
     default:
-      return absl::InvalidArgumentError("empty ControllerMessage (set register, update, heartbeat or ready)");
+      return absl::InvalidArgumentError("empty ControllerMessage (set register, update, heartbeat, ready or estop_ack)");
   }
   state_.cv.notify_all();
   return absl::OkStatus();
@@ -204,12 +214,28 @@ void GatewayCore::Ticker() {
                                &to_close);
       if (to_close.size() > before) lost_why.push_back(r->lost_reason);
     }
+    // A connected controller that does not confirm a stop in time is not trusted to have
+    // stopped: its session ends, so nothing more is sent to it until it registers again.
+    const auto ack_timeout = std::chrono::milliseconds(state_.options.estop_ack_timeout_ms);
+    for (const auto& [id, r] : state_.sessions.robots()) {
+      if (!r->connected() || r->estop_id.empty() || r->estop_acknowledged || now - r->estop_sent < ack_timeout)
+        continue;
+      const size_t before = to_close.size();
+      state_.LoseSessionLocked(r.get(), absl::StrCat("did not acknowledge the e-stop within ",
+                                                     state_.options.estop_ack_timeout_ms, " ms"), &to_close);
+      if (to_close.size() > before) lost_why.push_back(r->lost_reason);
+    }
     if (now >= next_beat) {
       next_beat = now + std::chrono::milliseconds(state_.options.heartbeat_ms);
       v1::GatewayMessage hb;
       *hb.mutable_heartbeat()->mutable_time() = NowTimestamp();
-      for (const auto& [id, r] : state_.sessions.robots())
-        if (r->connected() && r->link) r->link->Send(hb, false);
+      for (const auto& [id, r] : state_.sessions.robots()) {
+        if (!r->connected() || !r->link || r->link->Send(hb, false)) continue;
+        // The stream takes no more messages (the controller stopped reading, or it closed).
+        const size_t before = to_close.size();
+        state_.LoseSessionLocked(r.get(), "the controller stream takes no more messages", &to_close);
+        if (to_close.size() > before) lost_why.push_back(r->lost_reason);
+      }
     }
     if (!to_close.empty()) {
       lock.unlock();
@@ -231,6 +257,11 @@ absl::StatusOr<v1::CommandResult> GatewayCore::GetResult(const std::string& comm
   return state_.ledger.Get(command_id);
 }
 
+int GatewayCore::OpenWatchers() const {
+  std::lock_guard<std::mutex> lock(state_.mu);
+  return state_.watchers;
+}
+
 std::vector<v1::RobotInfo> GatewayCore::ListRobots() const {
   std::lock_guard<std::mutex> lock(state_.mu);
   const auto now = state_.Now();
@@ -242,6 +273,7 @@ std::vector<v1::RobotInfo> GatewayCore::ListRobots() const {
     info.set_connected(r->connected());
     info.set_estopped(state_.latch.Latched(id));
     info.set_estop_reason(state_.latch.Reason(id));
+    info.set_estop_acknowledged(!r->estop_id.empty() && r->estop_acknowledged);
     info.set_at_observation_pose(r->at_observation_pose);
     info.set_session_id(r->session_id);
     info.set_description(r->description);
@@ -271,12 +303,11 @@ int GatewayCore::EStop(const std::string& robot_id, const std::string& reason_in
     if (robot_id.empty()) {
       for (const auto& [id, r] : state_.sessions.robots()) targets.push_back(r.get());
     } else {
-      targets.push_back(state_.sessions.FindOrAdd(robot_id, state_.Now()));  // latched before it ever connects
+      // Latched before it ever connects; past the robot table's cap only the latch records it.
+      if (RobotSession* r = state_.sessions.FindOrAdd(robot_id, state_.Now())) targets.push_back(r);
     }
-    v1::GatewayMessage stop;
-    stop.mutable_estop()->set_reason(reason);
     for (RobotSession* r : targets) {
-      if (r->link && r->connected()) r->link->Send(stop, /*urgent=*/true);
+      state_.SendStopLocked(r, reason);
       if (!r->command_id.empty()) {
         auto c = state_.ledger.Find(r->command_id);
         if (c && !c->final()) {
@@ -327,8 +358,19 @@ absl::Status GatewayCore::Watch(const v1::WatchEpisodeRequest& req,
   {
     std::lock_guard<std::mutex> lock(state_.mu);
     if (!filter.empty() && !state_.episodes.count(filter)) return NotFound(filter);
+    if (state_.watchers >= GatewayState::kMaxWatchers)
+      return absl::ResourceExhaustedError(absl::StrCat(GatewayState::kMaxWatchers,
+                                                       " watchers are already open; close one and watch again"));
+    ++state_.watchers;
     if (filter.empty() && cursor == 0) cursor = state_.events.last_sequence();  // watching everything: from now on
   }
+  struct Leave {
+    GatewayState* state;
+    ~Leave() {
+      std::lock_guard<std::mutex> lock(state->mu);
+      --state->watchers;
+    }
+  } leave{&state_};
   while (true) {
     std::vector<v1::EpisodeEvent> batch;
     bool episode_done = false;

@@ -70,6 +70,8 @@ class GatewayCore {
   // NOT_FOUND for an unknown id. The same answer every time once final.
   absl::StatusOr<v1::CommandResult> GetResult(const std::string& command_id) const;
   std::vector<v1::RobotInfo> ListRobots() const;
+  // WatchEpisode streams open now (at most GatewayState::kMaxWatchers).
+  int OpenWatchers() const;
 
   // ---- safety ----
   // Latches the e-stop of `robot_id` (empty: every robot, also ones that connect later),

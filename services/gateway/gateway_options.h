@@ -68,6 +68,9 @@ struct GatewayOptions {
   int stored_frame_wait_ms = 1500;
   // After a cancel (deadline, abort), how long the controller has to confirm.
   int cancel_grace_ms = 3000;
+  // How long a connected controller has to acknowledge an e-stop (EStopAcknowledged) before
+  // its session is dropped as lost.
+  int estop_ack_timeout_ms = 2000;
   // Bounded memory: results, events and episode reports kept.
   size_t max_results = 100000;
   size_t max_events = 20000;

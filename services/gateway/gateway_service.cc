@@ -4,7 +4,10 @@
 #include <mutex>
 #include <optional>
 
+#include "common/util/identifier.h"
+#include "services/common/log_fields.h"
 #include "services/common/rpc.h"
+#include "services/common/security.h"
 #include "services/common/server.h"
 
 namespace concepttree::services {
@@ -80,13 +83,25 @@ class ReactorLink final : public ControllerLink {
 class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage> {
  public:
   SessionReactor(GatewayCore* core, grpc::CallbackServerContext* ctx)
-      : core_(core), link_(std::make_shared<ReactorLink>(this)), peer_(ctx->peer()) {
+      : core_(core), ctx_(ctx), link_(std::make_shared<ReactorLink>(this)), peer_(ctx->peer()) {
     StartRead(&in_);
   }
+
+  // At most this many messages wait for a controller that is not reading. Past it, nothing
+  // more is queued (Send returns false): the command in flight fails, and the gateway's
+  // heartbeat cannot go out, so the ticker drops the session. The stop is the exception: it
+  // always goes to the front of the queue.
+  static constexpr size_t kMaxQueued = 256;
 
   bool Enqueue(const v1::GatewayMessage& m, bool urgent) {
     std::lock_guard<std::mutex> lock(mu_);
     if (finish_ || write_broken_) return false;
+    if (!urgent && queue_.size() >= kMaxQueued) {
+      if (!overflowed_)
+        LogLine("gateway", LogFields({{"event", "controller_not_reading"}, {"peer", peer_}, {"queued", queue_.size()}}));
+      overflowed_ = true;
+      return false;
+    }
     if (urgent)
       queue_.push_front(m);
     else
@@ -113,6 +128,15 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
       if (in_.kind_case() != v1::ControllerMessage::kRegister) {
         RequestFinish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
                                    "the first message of a controller session must be register"));
+        return;
+      }
+      // A controller's certificate names its robot: it registers only as that robot.
+      if (const absl::Status own = CheckRobotIsCaller(*ctx_, in_.register_().robot_id()); !own.ok()) {
+        LogLine("gateway", LogFields({{"event", "security_denied"},
+                                      {"method", "ControllerSession"},
+                                      {"peer", peer_},
+                                      {"reason", std::string(own.message())}}));
+        RequestFinish(ToGrpcStatus(own));
         return;
       }
       auto s = core_->Register(in_.register_(), link_);
@@ -180,6 +204,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
   }
 
   GatewayCore* core_;
+  grpc::CallbackServerContext* ctx_;  // gRPC keeps it until after OnDone
   std::shared_ptr<ReactorLink> link_;
   const std::string peer_;
   v1::ControllerMessage in_;  // touched only by the read path (one read at a time)
@@ -190,6 +215,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
   v1::GatewayMessage current_;
   bool writing_ = false;
   bool write_broken_ = false;
+  bool overflowed_ = false;
   std::optional<grpc::Status> finish_;
   bool finished_ = false;
 };
@@ -245,14 +271,28 @@ grpc::Status GatewayServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRe
   return grpc::Status::OK;
 }
 
-grpc::Status GatewayServiceImpl::Approve(grpc::ServerContext*, const v1::ApproveRequest* req,
-                                         v1::ApproveResponse* out) {
-  return Reply(core_->Approve(*req), out);
+// On a TLS gateway the operator of an action is the caller's certificate (security.h).
+template <typename Request>
+absl::StatusOr<Request> WithActingOperator(const grpc::ServerContext& ctx, const Request& req) {
+  auto who = ActingOperator(ctx, req.operator_id());
+  if (!who.ok()) return who.status();
+  Request out = req;
+  out.set_operator_id(*who);
+  return out;
 }
 
-grpc::Status GatewayServiceImpl::Override(grpc::ServerContext*, const v1::OverrideRequest* req,
+grpc::Status GatewayServiceImpl::Approve(grpc::ServerContext* ctx, const v1::ApproveRequest* req,
+                                         v1::ApproveResponse* out) {
+  auto r = WithActingOperator(*ctx, *req);
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  return Reply(core_->Approve(*r), out);
+}
+
+grpc::Status GatewayServiceImpl::Override(grpc::ServerContext* ctx, const v1::OverrideRequest* req,
                                           v1::OverrideResponse* out) {
-  return Reply(core_->Override(*req), out);
+  auto r = WithActingOperator(*ctx, *req);
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  return Reply(core_->Override(*r), out);
 }
 
 grpc::Status GatewayServiceImpl::Pause(grpc::ServerContext*, const v1::PauseRequest* req, v1::PauseResponse*) {
@@ -266,13 +306,18 @@ grpc::Status GatewayServiceImpl::Resume(grpc::ServerContext*, const v1::ResumeRe
 }
 
 grpc::Status GatewayServiceImpl::EStop(grpc::ServerContext*, const v1::EStopRequest* req, v1::EStopResponse* out) {
+  // The id is kept in the latch file: it must be an id (empty = every robot).
+  if (!req->robot_id().empty())
+    if (absl::Status s = util::CheckIdentifier("robot_id", req->robot_id()); !s.ok()) return ToGrpcStatus(s);
   out->set_canceled(core_->EStop(req->robot_id(), req->reason()));
   return grpc::Status::OK;
 }
 
-grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext*, const v1::ResetEStopRequest* req,
+grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext* ctx, const v1::ResetEStopRequest* req,
                                             v1::ResetEStopResponse*) {
-  return ToGrpcStatus(core_->ResetEStop(req->robot_id(), req->operator_id(), req->reason()));
+  auto r = WithActingOperator(*ctx, *req);
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  return ToGrpcStatus(core_->ResetEStop(r->robot_id(), r->operator_id(), r->reason()));
 }
 
 grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1::WatchEpisodeRequest* req,

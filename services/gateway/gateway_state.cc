@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/uuid.h"
 #include "services/common/log_fields.h"
 
 namespace concepttree::services {
@@ -80,6 +81,17 @@ std::string GatewayState::StopReasonLocked(const Episode& e, const std::function
     return absl::StrCat("controller of robot '", e.robot_id, "' reconnected during the episode (new session)");
   if (client_gone && client_gone()) return "the RunEpisode caller went away (canceled or deadline exceeded)";
   return "";
+}
+
+void GatewayState::SendStopLocked(RobotSession* r, const std::string& reason) {
+  if (!r->link || !r->connected()) return;
+  r->estop_id = util::NewUuid();
+  r->estop_sent = Now();
+  r->estop_acknowledged = false;
+  v1::GatewayMessage stop;
+  stop.mutable_estop()->set_reason(reason);
+  stop.mutable_estop()->set_estop_id(r->estop_id);
+  r->link->Send(stop, /*urgent=*/true);
 }
 
 }  // namespace concepttree::services

@@ -83,6 +83,9 @@ class GatewayState {
   v1::EpisodeEvent EventFor(const Episode& e, const std::string& kind, int step, const std::string& detail) const;
   // Ends `c` once (later calls change nothing): frees its robot, logs, emits the event.
   void FinalizeLocked(CommandRecord* c, v1::CommandState state, const std::string& reason);
+  // Sends EStopCommand ahead of anything queued, with a fresh id the controller acknowledges
+  // (no-op while the robot is not connected).
+  void SendStopLocked(RobotSession* robot, const std::string& reason);
   // Aborts the robot's command in flight and ends its session; the link goes to *to_close.
   void LoseSessionLocked(RobotSession* robot, const std::string& why,
                          std::vector<std::shared_ptr<ControllerLink>>* to_close);
@@ -116,6 +119,8 @@ class GatewayState {
   EventLog events;
   std::map<std::string, std::shared_ptr<Episode>> episodes;  // by episode id
   std::deque<std::string> episode_order;                     // for eviction of old reports
+  int watchers = 0;                                          // WatchEpisode streams open
+  static constexpr int kMaxWatchers = 64;
 
  private:
   std::function<GatewayClock::time_point()> clock_;

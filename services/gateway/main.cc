@@ -5,6 +5,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/gateway/gateway_service.h"
 
 ABSL_FLAG(std::string, listen, "", "address to bind (default 127.0.0.1:50056)");
@@ -18,6 +19,8 @@ ABSL_FLAG(int, deadline_ms, 0, "deadline of outgoing calls (default 10000)");
 ABSL_FLAG(int, heartbeat_ms, 1000, "heartbeat interval sent to and expected from controllers");
 ABSL_FLAG(int, lost_after_heartbeats, 3, "a controller silent for this many of its heartbeat intervals is lost");
 ABSL_FLAG(int, min_lost_after_ms, 2000, "... but never sooner than this");
+ABSL_FLAG(int, estop_ack_timeout_ms, 2000,
+          "a connected controller that does not acknowledge an e-stop within this loses its session");
 ABSL_FLAG(int, max_frame_age_ms, 2000, "default: decision frames older than this are not used");
 ABSL_FLAG(int, command_timeout_ms, 30000, "default per-command deadline");
 ABSL_FLAG(int, approval_timeout_ms, 60000, "default wait for an operator's approval (supervised mode)");
@@ -42,6 +45,15 @@ int main(int argc, char** argv) {
   }
   cs::ServerOptions opt = cs::ServerOptionsFrom(*cfg, "gateway", cs::kDefaultGateway);
   if (!absl::GetFlag(FLAGS_listen).empty()) opt.listen_address = absl::GetFlag(FLAGS_listen);
+  const std::vector<std::string> peer_addresses = {
+      cs::PeerAddress(absl::GetFlag(FLAGS_store), cfg->peers().store(), cs::kDefaultStore),
+      cs::PeerAddress(absl::GetFlag(FLAGS_ingest), cfg->peers().ingest(), cs::kDefaultIngest),
+      cs::PeerAddress(absl::GetFlag(FLAGS_policy), cfg->peers().policy(), cs::kDefaultPolicy),
+  };
+  if (auto s = cs::ApplyServiceSecurity(*cfg, peer_addresses, &opt); !s.ok()) {
+    std::fprintf(stderr, "gateway_service: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   opt.health_names = {"concepttree.v1.GatewayService"};
   // Controllers heartbeat every second or faster; let their pings through.
   opt.keepalive_time_ms = std::min(opt.keepalive_time_ms, 10000);
@@ -58,6 +70,7 @@ int main(int argc, char** argv) {
   go.heartbeat_ms = std::max(10, absl::GetFlag(FLAGS_heartbeat_ms));
   go.lost_after_heartbeats = std::max(1, absl::GetFlag(FLAGS_lost_after_heartbeats));
   go.min_lost_after_ms = std::max(0, absl::GetFlag(FLAGS_min_lost_after_ms));
+  go.estop_ack_timeout_ms = std::max(10, absl::GetFlag(FLAGS_estop_ack_timeout_ms));
   go.default_max_frame_age_ms = absl::GetFlag(FLAGS_max_frame_age_ms);
   go.default_command_timeout_ms = absl::GetFlag(FLAGS_command_timeout_ms);
   go.default_approval_timeout_ms = absl::GetFlag(FLAGS_approval_timeout_ms);

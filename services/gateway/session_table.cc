@@ -26,6 +26,9 @@ absl::StatusOr<RobotSession*> SessionTable::Open(const v1::RegisterController& r
                                                  std::shared_ptr<ControllerLink> link, GatewayClock::time_point now) {
   if (absl::Status s = Validate(reg); !s.ok()) return s;
   RobotSession* r = FindOrAdd(reg.robot_id(), now);
+  if (!r)
+    return absl::ResourceExhaustedError(absl::StrCat("the gateway already knows ", kMaxRobots,
+                                                     " robots; robot '", reg.robot_id(), "' cannot register"));
   if (r->connected())
     return absl::AlreadyExistsError(absl::StrCat(
         "robot '", reg.robot_id(), "' already has a controller session (", r->session_id, ", last message ",
@@ -42,11 +45,14 @@ absl::StatusOr<RobotSession*> SessionTable::Open(const v1::RegisterController& r
   r->at_observation_pose = false;
   r->next_sequence = 1;
   r->command_id.clear();
+  r->estop_id.clear();
+  r->estop_acknowledged = false;
   session_robot_[r->session_id] = r->robot_id;
   return r;
 }
 
 RobotSession* SessionTable::FindOrAdd(const std::string& robot_id, GatewayClock::time_point now) {
+  if (robots_.size() >= kMaxRobots && !robots_.count(robot_id)) return nullptr;
   auto& slot = robots_[robot_id];
   if (!slot) {
     slot = std::make_unique<RobotSession>();

@@ -33,6 +33,10 @@ struct RobotSession {
   std::string command_id;     // in flight
   std::string episode_id;     // running
   std::optional<v1::EpisodeReady> ready;
+  // The last e-stop sent on this session and whether the controller acknowledged it.
+  std::string estop_id;
+  GatewayClock::time_point estop_sent;
+  bool estop_acknowledged = false;
 
   bool connected() const { return !session_id.empty(); }
 };
@@ -45,11 +49,14 @@ class SessionTable {
   // INVALID_ARGUMENT for a bad registration.
   static absl::Status Validate(const v1::RegisterController& registration);
   // A new session (fresh sequence numbers, nothing in flight) for a valid registration;
-  // ALREADY_EXISTS while the robot has a live session.
+  // ALREADY_EXISTS while the robot has a live session; RESOURCE_EXHAUSTED for a new robot when
+  // the table holds kMaxRobots.
   absl::StatusOr<RobotSession*> Open(const v1::RegisterController& registration, std::shared_ptr<ControllerLink> link,
                                      GatewayClock::time_point now);
   // The robot's record, created (disconnected) when unknown: an e-stop before it connects.
+  // nullptr when the robot is unknown and the table already holds kMaxRobots.
   RobotSession* FindOrAdd(const std::string& robot_id, GatewayClock::time_point now);
+  static constexpr size_t kMaxRobots = 1024;
   RobotSession* FindRobot(const std::string& robot_id);
   const RobotSession* FindRobot(const std::string& robot_id) const;
   // nullptr when the session ended (lost, closed) or never existed.

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "services/common/log_fields.h"
+#include "services/common/security.h"
 #include "services/common/server.h"
 
 namespace concepttree::services {
@@ -11,8 +12,16 @@ grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::Ser
   v1::Frame f;
   StreamCursor cursor;
   int64_t frames = 0;
+  // A controller's certificate names its robot: it may stream only that robot's camera.
+  const std::optional<PeerIdentity> caller = CallerIdentity(*ctx);
   while (reader->Read(&f)) {
     ++frames;
+    if (caller && caller->role == Role::kController && f.robot_id() != caller->name) {
+      const std::string why = absl::StrCat("controller ", caller->name, " may only stream its own robot's camera, not '",
+                                           f.robot_id(), "'");
+      LogLine("ingest", LogFields({{"event", "security_denied"}, {"method", "StreamFrames"}, {"reason", why}}));
+      return grpc::Status(grpc::StatusCode::PERMISSION_DENIED, why);
+    }
     // A bad frame is counted and skipped; the camera stream goes on.
     const absl::Status s = engine_->Accept(f, cursor);
     if (!s.ok())

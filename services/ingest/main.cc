@@ -4,6 +4,7 @@
 #include "absl/flags/usage.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/common/rpc.h"
 #include "services/ingest/ingest_service.h"
 
@@ -28,6 +29,13 @@ int main(int argc, char** argv) {
   }
   cs::ServerOptions opt = cs::ServerOptionsFrom(*cfg, "ingest", cs::kDefaultIngest);
   if (!absl::GetFlag(FLAGS_listen).empty()) opt.listen_address = absl::GetFlag(FLAGS_listen);
+  const std::vector<std::string> peer_addresses = {
+      cs::PeerAddress(absl::GetFlag(FLAGS_store), cfg->peers().store(), cs::kDefaultStore),
+  };
+  if (auto s = cs::ApplyServiceSecurity(*cfg, peer_addresses, &opt); !s.ok()) {
+    std::fprintf(stderr, "ingest_service: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   opt.health_names = {"concepttree.v1.IngestService"};
   const int dl = absl::GetFlag(FLAGS_deadline_ms) > 0 ? absl::GetFlag(FLAGS_deadline_ms) : cs::ClientDeadlineMs(*cfg);
   std::shared_ptr<v1::StoreService::StubInterface> store = v1::StoreService::NewStub(

@@ -3,6 +3,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/common/store_model_source.h"
 #include "services/policy/policy_service.h"
 
@@ -25,6 +26,14 @@ int main(int argc, char** argv) {
   }
   cs::ServerOptions opt = cs::ServerOptionsFrom(*cfg, "policy", cs::kDefaultPolicy);
   if (!absl::GetFlag(FLAGS_listen).empty()) opt.listen_address = absl::GetFlag(FLAGS_listen);
+  const std::vector<std::string> peer_addresses = {
+      cs::PeerAddress(absl::GetFlag(FLAGS_store), cfg->peers().store(), cs::kDefaultStore),
+      cs::PeerAddress(absl::GetFlag(FLAGS_concept_service), cfg->peers().concept_service(), cs::kDefaultConcept),
+  };
+  if (auto s = cs::ApplyServiceSecurity(*cfg, peer_addresses, &opt); !s.ok()) {
+    std::fprintf(stderr, "policy_service: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   opt.health_names = {"concepttree.v1.PolicyService"};
   const int deadline = absl::GetFlag(FLAGS_deadline_ms) > 0 ? absl::GetFlag(FLAGS_deadline_ms) : cs::ClientDeadlineMs(*cfg);
   std::shared_ptr<v1::StoreService::StubInterface> store = v1::StoreService::NewStub(

@@ -163,6 +163,10 @@ absl::Status ControllerClient::RunSession() {
                                    [](const Work& w) { return w.kind == Work::Kind::kCommand; }),
                     work_.end());
         Log(Fields({{"event", "estop"}, {"robot_id", options_.robot_id}, {"reason", in.estop().reason()}}));
+        // The arm has stopped (EStop returns once it has): tell the gateway.
+        v1::ControllerMessage ack;
+        ack.mutable_estop_ack()->set_estop_id(in.estop().estop_id());
+        Write(ack);
         break;
       }
       case v1::GatewayMessage::kBeginEpisode: {

@@ -12,6 +12,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/common/server.h"
 #include "services/sim_controller/camera_streamer.h"
 #include "services/sim_controller/controller_client.h"
@@ -36,6 +37,8 @@ ABSL_FLAG(std::string, fault, "none", "inject a fault: none, slow_skill, drop_st
 ABSL_FLAG(int, fault_step, 0, "episode step the fault hits (-1: every step)");
 ABSL_FLAG(double, slow_factor, 20, "slow_skill: how many times slower the window plays");
 ABSL_FLAG(bool, reconnect, true, "reconnect to the gateway after a session ends");
+ABSL_FLAG(std::string, labeler_identity, "labeler",
+          "with --tls_dir: the certificate (role service) the simulated VLM labeler writes labels with");
 
 int main(int argc, char** argv) {
   namespace cs = concepttree::services;
@@ -57,6 +60,13 @@ int main(int argc, char** argv) {
   auto fault = sc::ParseFault(absl::GetFlag(FLAGS_fault), absl::GetFlag(FLAGS_fault_step));
   if (!fault.ok()) return fail(fault.status());
   fault->slow_factor = absl::GetFlag(FLAGS_slow_factor);
+  // With --tls_dir: the robot's certificate (--identity, default the robot id) for the gateway
+  // and ingest, the labeler's own for the store.
+  auto robot_security = cs::ClientSecurityFromFlags(absl::GetFlag(FLAGS_robot));
+  if (!robot_security.ok()) return fail(robot_security.status());
+  cs::SetClientSecurity(*robot_security);
+  auto labeler_security = cs::ClientSecurityFromFlags(absl::GetFlag(FLAGS_labeler_identity), /*use_identity_flag=*/false);
+  if (!absl::GetFlag(FLAGS_store).empty() && !labeler_security.ok()) return fail(labeler_security.status());
 
   sc::CameraStreamerOptions co;
   co.ingest_address = cs::PeerAddress(absl::GetFlag(FLAGS_ingest), "", cs::kDefaultIngest);
@@ -91,7 +101,8 @@ int main(int argc, char** argv) {
   sc::RobotBackend* backend = cell->get();
   if (!absl::GetFlag(FLAGS_store).empty()) {
     labeler = std::make_unique<sc::LabelingBackend>(
-        cell->get(), concepttree::v1::StoreService::NewStub(cs::MakeChannel(absl::GetFlag(FLAGS_store))), log);
+        cell->get(), concepttree::v1::StoreService::NewStub(cs::MakeChannel(absl::GetFlag(FLAGS_store), *labeler_security)),
+        log);
     backend = labeler.get();
   }
   sc::ControllerClient client(cl, backend);

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/store/store.h"
 #include "services/common/config.h"
+#include "services/common/security_flags.h"
 #include "services/common/server.h"
 #include "services/store/store_service.h"
 
@@ -36,6 +37,11 @@ int main(int argc, char** argv) {
   }
   cs::ServerOptions server = cs::ServerOptionsFrom(*cfg, "store", cs::kDefaultStore);
   if (!absl::GetFlag(FLAGS_listen).empty()) server.listen_address = absl::GetFlag(FLAGS_listen);
+  const std::vector<std::string> peer_addresses;  // the store calls no other service
+  if (auto s = cs::ApplyServiceSecurity(*cfg, peer_addresses, &server); !s.ok()) {
+    std::fprintf(stderr, "store_service: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   server.health_names = {"concepttree.v1.StoreService"};
 
   st::StoreOptions so;

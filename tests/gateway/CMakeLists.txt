@@ -8,13 +8,18 @@ ct_add_test(NAME sim_cell_test SOURCES sim_cell_test.cc LIBS ct_sim_cell LABELS 
 if(TARGET ct_store AND TARGET ct_sim)
   ct_add_test(NAME gateway_closed_loop_test SOURCES gateway_closed_loop_test.cc
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
-  if(TARGET gateway_closed_loop_test)
-    # The test runs these binaries from ${CMAKE_BINARY_DIR}/bin.
-    foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service ctree)
-      if(TARGET ${bin})
-        add_dependencies(gateway_closed_loop_test ${bin})
-      endif()
-    endforeach()
-  endif()
+  # The same fixture with mutual TLS and the role checks (certificates from scripts/make_certs.sh).
+  ct_add_test(NAME gateway_tls_test SOURCES gateway_tls_test.cc
+    LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
+  foreach(t gateway_closed_loop_test gateway_tls_test)
+    if(TARGET ${t})
+      # The tests run these binaries from ${CMAKE_BINARY_DIR}/bin.
+      foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service ctree)
+        if(TARGET ${bin})
+          add_dependencies(${t} ${bin})
+        endif()
+      endforeach()
+    endif()
+  endforeach()
 endif()
 ct_add_test(NAME gateway_rooms_test SOURCES gateway_rooms_test.cc LIBS ct_gateway_core LABELS "unit")

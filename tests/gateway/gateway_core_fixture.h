@@ -85,6 +85,7 @@ struct ControllerScript {
   bool heartbeat = true;
   std::string complete_after_skill;    // SUCCEEDED with task_complete after this skill
   std::set<std::string> abort_skills;  // ABORTED with a reason
+  bool acknowledge_estop = true;       // EStopAcknowledged on an e-stop
 };
 
 class FakeController {
@@ -151,6 +152,11 @@ class FakeController {
         } else if (m->has_estop()) {
           if (running) Update(running->command_id(), v1::COMMAND_STATE_CANCELED, "e-stop");
           running.reset();
+          if (script_.acknowledge_estop) {
+            v1::ControllerMessage ack;
+            ack.mutable_estop_ack()->set_estop_id(m->estop().estop_id());
+            Send(ack);
+          }
         }
       }
       if (running && script_.finish && Clock::now() >= done_at) {

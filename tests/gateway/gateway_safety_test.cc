@@ -233,5 +233,80 @@ TEST(GatewayCore, SupervisedStaleDecisionFrameIsNotSentEvenWhenApproved) {
   EXPECT_TRUE(ctl.link()->Commands().empty());
 }
 
+
+TEST(GatewayCore, TheRobotTableAndTheWatchersAreCapped) {
+  FakePeers peers;
+  GatewayCore core(FastOptions(), peers.Make());
+  // E-stops for robots that never connected fill the table up to its cap; a stop past it is
+  // still latched, it only gets no row.
+  for (size_t i = 0; i < SessionTable::kMaxRobots; ++i) core.EStop("ghost-" + std::to_string(i), "test");
+  core.EStop("one-too-many", "test");
+  EXPECT_EQ(core.ListRobots().size(), SessionTable::kMaxRobots);
+  v1::RegisterController reg;
+  reg.set_robot_id("one-too-many");
+  reg.add_skills("open(box)");
+  auto link = std::make_shared<FakeLink>();
+  const auto refused = core.Register(reg, link);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted) << refused.status();
+  // A robot the table knows still registers (and gets its latched stop).
+  reg.set_robot_id("ghost-7");
+  ASSERT_TRUE(core.Register(reg, link).ok());
+
+  // Watchers: kMaxWatchers open streams, then RESOURCE_EXHAUSTED until one closes.
+  std::atomic<bool> release{false};
+  std::atomic<int> open{0};
+  std::vector<std::thread> watchers;
+  for (int i = 0; i < GatewayState::kMaxWatchers; ++i)
+    watchers.emplace_back([&] {
+      ++open;
+      const absl::Status s = core.Watch({}, [](const v1::EpisodeEvent&) { return true; }, [&] { return release.load(); });
+      EXPECT_TRUE(s.ok()) << s;
+    });
+  EXPECT_TRUE(WaitFor([&] { return core.OpenWatchers() == GatewayState::kMaxWatchers; }));
+  EXPECT_EQ(core.Watch({}, [](const v1::EpisodeEvent&) { return true; }, [] { return true; }).code(),
+            absl::StatusCode::kResourceExhausted)
+      << "the watcher past the cap was not refused";
+  release = true;
+  for (auto& t : watchers) t.join();
+  EXPECT_EQ(open.load(), GatewayState::kMaxWatchers);
+  EXPECT_TRUE(core.Watch({}, [](const v1::EpisodeEvent&) { return true; }, [] { return true; }).ok())
+      << "a closed watcher frees its place";
+}
+
+
+v1::RobotInfo RobotIn(const GatewayCore& core, const std::string& id) {
+  for (const auto& r : core.ListRobots())
+    if (r.robot_id() == id) return r;
+  return {};
+}
+
+TEST(GatewayCore, AStopIsAcknowledgedOrTheControllerLosesItsSession) {
+  FakePeers peers;
+  GatewayOptions o = FastOptions();
+  o.estop_ack_timeout_ms = 300;
+  GatewayCore core(o, peers.Make());
+  FakeController heeds(&core, "r1", kSkills);
+  ControllerScript deaf_script;
+  deaf_script.acknowledge_estop = false;
+  FakeController deaf(&core, "r2", kSkills, deaf_script);
+  core.EStop("", "hand in the cell");
+  // Each stop carries an id to acknowledge.
+  std::string deaf_stop_id;
+  for (const auto& m : deaf.link()->All())
+    if (m.has_estop()) deaf_stop_id = m.estop().estop_id();
+  ASSERT_FALSE(deaf_stop_id.empty());
+  // An acknowledgement of some other stop counts for nothing.
+  v1::ControllerMessage wrong;
+  wrong.mutable_estop_ack()->set_estop_id("not-" + deaf_stop_id);
+  ASSERT_TRUE(core.OnMessage(deaf.session(), wrong).ok());
+  EXPECT_FALSE(RobotIn(core, "r2").estop_acknowledged());
+
+  ASSERT_TRUE(WaitFor([&] { return RobotIn(core, "r1").estop_acknowledged(); }));
+  ASSERT_TRUE(WaitFor([&] { return !RobotIn(core, "r2").connected(); })) << "the deaf controller kept its session";
+  EXPECT_TRUE(RobotIn(core, "r1").connected()) << "the controller that confirmed the stop keeps its session";
+  EXPECT_TRUE(RobotIn(core, "r2").estopped());
+  EXPECT_FALSE(RobotIn(core, "r2").estop_acknowledged());
+}
+
 }  // namespace
 }  // namespace concepttree::services

@@ -64,9 +64,11 @@ bool Healthy(const std::string& addr) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<std::string>& services,
-                                                              const std::string& data_dir) {
+                                                              const std::string& data_dir,
+                                                              const std::string& tls_dir) {
   std::unique_ptr<LocalStack> s(new LocalStack);
   s->data_dir_ = data_dir;
+  s->tls_dir_ = tls_dir;
   if (s->data_dir_.empty()) {
     char tmpl[] = "/tmp/ct_stack_XXXXXX";
     if (!mkdtemp(tmpl)) return absl::InternalError("mkdtemp failed");
@@ -89,6 +91,11 @@ absl::Status LocalStack::Launch(const std::string& name) {
   const std::string bin = BinaryDir() + "/" + it->second;
   if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
   std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
+  if (tls_dir_.empty()) {
+    args.push_back("--insecure");
+  } else {
+    args.insert(args.end(), {"--tls_dir", tls_dir_});
+  }
   if (name == "store") {
     args.insert(args.end(), {"--db", data_dir_ + "/store.db"});
   } else {

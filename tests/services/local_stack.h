@@ -24,9 +24,13 @@ std::string BinaryDir();
 
 class LocalStack {
  public:
-  // Services by short name: store, concept, policy, ingest, trainer, gateway.
+  // Services by short name: store, concept, policy, ingest, trainer, gateway. With `tls_dir`
+  // (scripts/make_certs.sh's layout) each runs mutual TLS with its own certificate, and the
+  // test's health checks use this process's client security (SetClientSecurity first);
+  // without it they run --insecure.
   static absl::StatusOr<std::unique_ptr<LocalStack>> Start(const std::vector<std::string>& services,
-                                                           const std::string& data_dir = "");
+                                                           const std::string& data_dir = "",
+                                                           const std::string& tls_dir = "");
   ~LocalStack();
 
   std::string Address(const std::string& service) const;
@@ -45,6 +49,7 @@ class LocalStack {
   LocalStack() = default;
   absl::Status Launch(const std::string& service);
   std::string data_dir_;
+  std::string tls_dir_;
   std::map<std::string, std::string> addresses_;
   std::map<std::string, int> pids_;
   std::vector<std::string> order_;

@@ -84,7 +84,7 @@ class Services : public ::testing::Test {
   static void Start(const std::string& name) {
     Proc& p = (*procs_)[name];
     auto addr = [](const char* n) { return (*procs_)[n].address; };
-    std::vector<std::string> args = {Bin(name + "_service"), "--listen", "127.0.0.1:0"};
+    std::vector<std::string> args = {Bin(name + "_service"), "--listen", "127.0.0.1:0", "--insecure"};
     if (name == "store") {
       args.insert(args.end(), {"--db", *dir_ + "/store.db"});
     } else {

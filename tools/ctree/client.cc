@@ -21,7 +21,8 @@ std::string StackAddresses::Of(const std::string& s) const {
 
 absl::Status SaveAddresses(const std::string& dir, const StackAddresses& a) {
   nlohmann::json j = {{"ingest", a.ingest}, {"concept", a.concept_addr}, {"policy", a.policy},
-                      {"store", a.store},   {"trainer", a.trainer},      {"gateway", a.gateway}};
+                      {"store", a.store},   {"trainer", a.trainer},      {"gateway", a.gateway},
+                      {"tls_dir", a.tls_dir}};
   return util::WriteFile(dir + "/stack.json", j.dump(2) + "\n");
 }
 
@@ -37,6 +38,7 @@ absl::StatusOr<StackAddresses> LoadAddresses(const std::string& dir) {
     a.store = j.value("store", a.store);
     a.trainer = j.value("trainer", a.trainer);
     a.gateway = j.value("gateway", a.gateway);
+    a.tls_dir = j.value("tls_dir", a.tls_dir);
   } catch (const std::exception& e) {
     return absl::DataLossError(absl::StrCat(dir, "/stack.json: ", e.what()));
   }
@@ -72,7 +74,25 @@ absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port)
   s.store = a.Get("store", s.store);
   s.trainer = a.Get("trainer", s.trainer);
   s.gateway = a.Get("gateway", s.gateway);
+  s.tls_dir = a.Get("tls-dir", s.tls_dir);
+  if (!s.tls_dir.empty()) {
+    std::error_code ec;
+    const auto abs = std::filesystem::absolute(s.tls_dir, ec);
+    if (!ec) s.tls_dir = abs.string();
+  }
+  if (auto st = UseTls(s.tls_dir, a.Get("identity", "operator")); !st.ok()) return st;
   return s;
+}
+
+absl::Status UseTls(const std::string& tls_dir, const std::string& identity) {
+  if (tls_dir.empty()) {
+    services::SetClientSecurity(services::Security{});
+    return absl::OkStatus();
+  }
+  auto sec = services::LoadTlsDir(tls_dir, identity);
+  if (!sec.ok()) return sec.status();
+  services::SetClientSecurity(*sec);
+  return absl::OkStatus();
 }
 
 std::string CheckHealth(const std::string& address, int deadline_ms) {

@@ -15,12 +15,18 @@ struct StackAddresses {
   std::string store = "127.0.0.1:50054";
   std::string trainer = "127.0.0.1:50055";
   std::string gateway = "127.0.0.1:50056";
+  // Mutual TLS: the certificates' directory (scripts/make_certs.sh); empty = plaintext.
+  std::string tls_dir;
   std::string Of(const std::string& service) const;
 };
 
 // From --host/--base-port (stack up), --data DIR (the addresses `stack up` saved there),
 // and per-service overrides --store, --policy, --trainer, --concept, --ingest, --gateway.
+// Also sets this process's TLS: --tls-dir DIR (else the one the stack saved) with the
+// certificate --identity NAME (default "operator").
 absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port = false);
+// TLS for ctree's own calls from a certificates' directory; plaintext when `tls_dir` is empty.
+absl::Status UseTls(const std::string& tls_dir, const std::string& identity);
 absl::Status SaveAddresses(const std::string& data_dir, const StackAddresses& a);
 absl::StatusOr<StackAddresses> LoadAddresses(const std::string& data_dir);
 

@@ -20,6 +20,8 @@ void PrintOverview(const std::vector<Command>& cmds, const std::string& group) {
   for (const auto& c : cmds)
     if (group.empty() || c.group == group)
       std::printf("  %-18s %s\n", (c.group + " " + c.name).c_str(), c.summary.c_str());
+  std::printf("\nA stack with mutual TLS: every command that calls a service takes --tls-dir DIR\n"
+              "[--identity NAME] (default operator; `ctree stack up --tls-dir DIR` saves DIR for later commands).\n");
 }
 
 }  // namespace

@@ -16,6 +16,7 @@
 #include "absl/strings/str_split.h"
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
+#include "services/common/security.h"
 #include "tools/ctree/client.h"
 #include "tools/ctree/command.h"
 
@@ -56,6 +57,12 @@ bool Alive(int pid) { return pid > 0 && kill(pid, 0) == 0; }
 
 std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, const std::string& data) {
   std::vector<std::string> v = {"--listen", a.Of(s.name)};
+  // Mutual TLS with the stack's certificates, or plaintext on loopback (Up checks the host).
+  if (a.tls_dir.empty()) {
+    v.push_back("--insecure");
+  } else {
+    v.insert(v.end(), {"--tls_dir", a.tls_dir});
+  }
   if (s.name == "store") {
     v.insert(v.end(), {"--db", data + "/store.db"});
   } else {
@@ -96,6 +103,11 @@ absl::Status Up(Args& a) {
   const std::string only = a.Get("services", "");
   ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 30));
   RETURN_IF_ERROR(a.CheckAllUsed());
+  if (addr.tls_dir.empty() && !services::IsLoopbackAddress(addr.gateway))
+    return absl::InvalidArgumentError(
+        absl::StrCat("--host ", addr.gateway,
+                     " is not loopback: a stack reachable from elsewhere needs --tls-dir DIR "
+                     "(certificates from scripts/make_certs.sh DIR)"));
   std::error_code ec;
   fs::create_directories(data + "/run", ec);
   fs::create_directories(data + "/logs", ec);
@@ -173,6 +185,7 @@ absl::Status Status(Args& a) {
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto addr = LoadAddresses(data);
   StackAddresses ad = addr.ok() ? *addr : StackAddresses{};
+  RETURN_IF_ERROR(UseTls(ad.tls_dir, "operator"));
   std::printf("%-8s %-8s %-22s %s\n", "service", "pid", "address", "health");
   for (const auto& s : Services()) {
     const int pid = ReadPid(PidFile(data, s.name));
@@ -189,7 +202,9 @@ std::vector<Command> StackCommands() {
   return {
       {"stack", "up", "start the services from build/bin and wait for health",
        "usage: ctree stack up [--data DIR] [--host 127.0.0.1] [--base-port 50051] [--services store,concept,...]\n"
-       "                      [--timeout 30]\n"
+       "                      [--timeout 30] [--tls-dir DIR]\n"
+       "  --tls-dir DIR: mutual TLS with the certificates of scripts/make_certs.sh DIR (saved for later\n"
+       "  commands); without it the services run plaintext (--insecure), which only loopback allows.\n"
        "  Ports: ingest base+0, concept +1, policy +2, store +3, trainer +4, gateway +5.\n" + common,
        {}, Up},
       {"stack", "down", "stop the services (SIGTERM, then SIGKILL after 10 s)",

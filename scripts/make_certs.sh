@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# A development CA and the certificates of a ConceptTree stack, made with Debian's openssl.
+#
+#   scripts/make_certs.sh DIR [--host NAME]... [NAME:ROLE]...
+#
+# Writes DIR/ca.pem (+ ca.key) and, for every identity, DIR/<name>.pem and DIR/<name>.key.
+# A certificate's subject is O=ConceptTree, OU=<role>, CN=<name>: the role the servers check
+# (viewer, operator, controller, service; docs/SECURITY.md) and the peer's name (an operator's
+# name, a robot id, a service). Every certificate is valid for server and client use and names
+# localhost, 127.0.0.1, ::1, its own name and each --host as subject alternative names, so one
+# file serves a service behind compose's or Kubernetes' service names.
+#
+# Default identities: the six services, the simulated VLM labeler (service), "operator",
+# "viewer" and the simulated robot "panda-1" (controller). An existing CA in DIR is reused, so
+# running the script again adds identities signed by the same CA.
+#
+# Keys are EC P-256, unencrypted, mode 0600: for development and tests. A production CA keeps
+# its key offline; the services only need ca.pem and their own certificate and key.
+set -euo pipefail
+
+usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+[[ $# -ge 1 && "$1" != "-h" && "$1" != "--help" ]] || usage
+dir=$1
+shift
+command -v openssl >/dev/null || { echo "make_certs.sh: openssl is not installed (apt-get install openssl)" >&2; exit 1; }
+
+hosts=()
+ids=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --host) [[ $# -ge 2 ]] || usage; hosts+=("$2"); shift 2 ;;
+    *:*) ids+=("$1"); shift ;;
+    *) echo "make_certs.sh: '$1' is not NAME:ROLE or --host NAME" >&2; exit 2 ;;
+  esac
+done
+if [[ ${#ids[@]} -eq 0 ]]; then
+  ids=(store:service concept:service policy:service ingest:service trainer:service gateway:service
+       labeler:service operator:operator viewer:viewer panda-1:controller)
+fi
+
+mkdir -p "$dir"
+umask 077
+if [[ ! -f "$dir/ca.pem" || ! -f "$dir/ca.key" ]]; then
+  openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 3650 \
+    -keyout "$dir/ca.key" -out "$dir/ca.pem" -subj "/O=ConceptTree/CN=ConceptTree development CA" \
+    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" 2>/dev/null
+fi
+
+for id in "${ids[@]}"; do
+  name=${id%%:*}
+  role=${id#*:}
+  case "$role" in viewer|operator|controller|service) ;; *)
+    echo "make_certs.sh: role '$role' of '$name' is not viewer, operator, controller or service" >&2; exit 2 ;;
+  esac
+  if [[ ! "$name" =~ ^[A-Za-z0-9._-]{1,64}$ ]]; then
+    echo "make_certs.sh: name '$name' must be 1-64 characters of letters, digits and . _ -" >&2; exit 2
+  fi
+  san="DNS:localhost,DNS:$name,IP:127.0.0.1,IP:::1"
+  for h in "${hosts[@]+"${hosts[@]}"}"; do san="$san,DNS:$h"; done
+  ext=$(mktemp)
+  printf 'basicConstraints=CA:FALSE\nkeyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\nsubjectAltName=%s\n' \
+    "$san" > "$ext"
+  openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -keyout "$dir/$name.key" \
+    -out "$dir/$name.csr" -subj "/O=ConceptTree/OU=$role/CN=$name" 2>/dev/null
+  openssl x509 -req -in "$dir/$name.csr" -CA "$dir/ca.pem" -CAkey "$dir/ca.key" -set_serial "0x$(openssl rand -hex 16)" \
+    -days 825 -extfile "$ext" -out "$dir/$name.pem" 2>/dev/null
+  rm -f "$dir/$name.csr" "$ext"
+  chmod 0644 "$dir/$name.pem"
+done
+chmod 0644 "$dir/ca.pem"
+echo "certificates in $dir: ca.pem and ${#ids[@]} identities (${ids[*]})"
