@@ -130,15 +130,23 @@ absl::StatusOr<v1::CommandResult> Store::PutCommand(const v1::CommandResult& in)
 }
 
 absl::StatusOr<std::vector<v1::CommandResult>> Store::ListCommands(const std::string& episode_id,
-                                                                   const std::string& decision_id) {
-  if (episode_id.empty() == decision_id.empty())
-    return absl::InvalidArgumentError("set exactly one of episode_id and decision_id");
+                                                                   const std::string& decision_id,
+                                                                   bool unresolved_only) {
+  if (!episode_id.empty() && !decision_id.empty())
+    return absl::InvalidArgumentError("set at most one of episode_id and decision_id");
+  if (episode_id.empty() && decision_id.empty() && !unresolved_only)
+    return absl::InvalidArgumentError("set episode_id or decision_id (or unresolved_only for every open command)");
+  const std::string open_states =
+      absl::StrCat("state IN (", v1::COMMAND_STATE_PENDING, ", ", v1::COMMAND_STATE_SENT, ", ",
+                   v1::COMMAND_STATE_ACCEPTED, ", ", v1::COMMAND_STATE_EXECUTING, ")");
+  std::string where = episode_id.empty() && decision_id.empty() ? "1"
+                      : episode_id.empty()                       ? "decision_id = ?"
+                                                                 : "episode_id = ?";
+  if (unresolved_only) absl::StrAppend(&where, " AND ", open_states);
   absl::MutexLock lock(&mu_);
-  ASSIGN_OR_RETURN(Statement q,
-                   db_->Prepare(absl::StrCat("SELECT ", kCommandColumns, " FROM commands WHERE ",
-                                             episode_id.empty() ? "decision_id" : "episode_id",
-                                             " = ? ORDER BY step, sequence, rowid")));
-  q.BindText(1, episode_id.empty() ? decision_id : episode_id);
+  ASSIGN_OR_RETURN(Statement q, db_->Prepare(absl::StrCat("SELECT ", kCommandColumns, " FROM commands WHERE ", where,
+                                                          " ORDER BY step, sequence, rowid")));
+  if (!episode_id.empty() || !decision_id.empty()) q.BindText(1, episode_id.empty() ? decision_id : episode_id);
   std::vector<v1::CommandResult> out;
   while (true) {
     ASSIGN_OR_RETURN(bool row, q.Step());

@@ -189,9 +189,11 @@ class Store {
   // no-op that returns the stored row.
   absl::StatusOr<v1::CommandResult> PutCommand(const v1::CommandResult& command);
   // Commands of an episode (episode_id) or of a decision (decision_id); exactly one of the
-  // two. Step, then sequence order; empty when there are none.
+  // two, or neither with `unresolved_only` (every command not yet ended). Step, then sequence
+  // order; empty when there are none.
   absl::StatusOr<std::vector<v1::CommandResult>> ListCommands(const std::string& episode_id,
-                                                              const std::string& decision_id);
+                                                              const std::string& decision_id,
+                                                              bool unresolved_only = false);
 
   // --- Episode reports (commands.cc).
   // The final report of a stored episode (FAILED_PRECONDITION for an unknown episode or a

@@ -257,6 +257,32 @@ absl::StatusOr<v1::CommandResult> GatewayCore::GetResult(const std::string& comm
   return state_.ledger.Get(command_id);
 }
 
+absl::StatusOr<int> GatewayCore::ReconcileUnresolvedCommands() {
+  if (!state_.peers.list_unresolved_commands || !state_.peers.put_command) return 0;
+  auto open = state_.peers.list_unresolved_commands();
+  if (!open.ok()) return open.status();
+  int reconciled = 0;
+  for (v1::CommandResult c : *open) {
+    {
+      // This process's own commands are live, not leftovers.
+      std::lock_guard<std::mutex> lock(state_.mu);
+      if (state_.ledger.Find(c.command_id())) continue;
+    }
+    const v1::CommandState was = c.state();
+    c.set_state(v1::COMMAND_STATE_ABORTED);
+    c.set_reason(absl::StrCat("the gateway restarted before this command ended (it was ", v1::CommandState_Name(was),
+                              "); it is not resent, and the controller stopped it when its session ended"));
+    *c.mutable_ended() = NowTimestamp();
+    auto put = state_.peers.put_command(c);
+    if (!put.ok()) return put.status();
+    state_.Log(LogFields({{"event", "command_reconciled"}, {"command_id", c.command_id()},
+                          {"episode_id", c.episode_id()}, {"robot_id", c.robot_id()},
+                          {"was", v1::CommandState_Name(was)}}));
+    ++reconciled;
+  }
+  return reconciled;
+}
+
 int GatewayCore::OpenWatchers() const {
   std::lock_guard<std::mutex> lock(state_.mu);
   return state_.watchers;

@@ -70,6 +70,11 @@ class GatewayCore {
   // NOT_FOUND for an unknown id. The same answer every time once final.
   absl::StatusOr<v1::CommandResult> GetResult(const std::string& command_id) const;
   std::vector<v1::RobotInfo> ListRobots() const;
+  // After a restart: every command the store still holds as not ended (PENDING, SENT,
+  // ACCEPTED, EXECUTING) was left by an earlier gateway process. None is resent; each is
+  // recorded ABORTED with the reason (a controller stops a skill whose session ends).
+  // Returns how many were reconciled; the store's error when it cannot be read or written.
+  absl::StatusOr<int> ReconcileUnresolvedCommands();
   // WatchEpisode streams open now (at most GatewayState::kMaxWatchers).
   int OpenWatchers() const;
 

@@ -45,6 +45,9 @@ struct GatewayPeers {
   // store.PutCommand: every command's outcome (and every refusal to send one). Unset: not
   // stored (tests of the gateway alone).
   std::function<absl::StatusOr<v1::CommandResult>(const v1::CommandResult&)> put_command;
+  // store.ListCommands(unresolved_only): every command not yet ended, for reconciliation at
+  // start. Unset: nothing to reconcile.
+  std::function<absl::StatusOr<std::vector<v1::CommandResult>>()> list_unresolved_commands;
   // store.PutEpisodeReport: the final report when an episode ends. Unset: not stored.
   std::function<absl::StatusOr<v1::EpisodeReport>(const v1::EpisodeReport&)> put_report;
 };

@@ -39,6 +39,15 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
         "store.PutCommand", deadline_ms,
         [&](grpc::ClientContext* ctx, v1::CommandResult* out) { return store->PutCommand(ctx, c, out); });
   };
+  p.list_unresolved_commands = [store, deadline_ms]() -> absl::StatusOr<std::vector<v1::CommandResult>> {
+    v1::ListCommandsRequest req;
+    req.set_unresolved_only(true);
+    auto r = UnaryCall<v1::ListCommandsResponse>(
+        "store.ListCommands", deadline_ms,
+        [&](grpc::ClientContext* ctx, v1::ListCommandsResponse* out) { return store->ListCommands(ctx, req, out); });
+    if (!r.ok()) return r.status();
+    return std::vector<v1::CommandResult>(r->commands().begin(), r->commands().end());
+  };
   p.put_report = [store, deadline_ms](const v1::EpisodeReport& r) {
     return UnaryCall<v1::EpisodeReport>(
         "store.PutEpisodeReport", deadline_ms,

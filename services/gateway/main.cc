@@ -1,10 +1,14 @@
 // gateway_service: the robot gateway (controller sessions, commands, episodes, e-stop).
+#include <chrono>
 #include <csignal>
+#include <thread>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
 #include "services/common/config.h"
+#include "services/common/log_fields.h"
 #include "services/common/security_flags.h"
 #include "services/gateway/gateway_service.h"
 
@@ -79,6 +83,21 @@ int main(int argc, char** argv) {
   go.estop_state_path = absl::GetFlag(FLAGS_estop_state);
   go.log = [](const std::string& fields) { cs::LogLine("gateway", fields); };
   cs::GatewayCore core(go, cs::MakeGrpcGatewayPeers(store, ingest, policy, dl));
+  // Commands an earlier gateway process left unended are recorded ABORTED before any
+  // controller can connect; none is resent. The store may still be starting: a few tries.
+  for (int attempt = 1;; ++attempt) {
+    auto reconciled = core.ReconcileUnresolvedCommands();
+    if (reconciled.ok()) {
+      cs::LogLine("gateway", absl::StrCat("\"event\":\"commands_reconciled\",\"count\":", *reconciled));
+      break;
+    }
+    if (attempt == 10) {
+      cs::LogLine("gateway", cs::LogFields({{"event", "reconcile_failed"},
+                                            {"error", std::string(reconciled.status().message())}}));
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
   cs::GatewayServiceImpl impl(&core);
   auto host = cs::ServiceHost::BuildAndStart(opt, {&impl});
   if (!host.ok()) {

@@ -321,7 +321,7 @@ grpc::Status StoreServiceImpl::PutCommand(grpc::ServerContext* ctx, const v1::Co
 grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
                                             v1::ListCommandsResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id()), out->mutable_commands());
+  return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id(), req->unresolved_only()), out->mutable_commands());
 }
 
 grpc::Status StoreServiceImpl::PutEpisodeReport(grpc::ServerContext* ctx, const v1::EpisodeReport* req,

@@ -7,8 +7,8 @@ if(TARGET ct_sim)
     LIBS ct_test_stack ct_sim ct_sim_proto ct_image ct_pipeline ct_grpc LABELS "service")
 endif()
 ct_add_test(NAME gateway_restart_test SOURCES gateway_restart_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
-if(TARGET gateway_restart_test AND TARGET gateway_service)
-  add_dependencies(gateway_restart_test gateway_service)
+if(TARGET gateway_restart_test AND TARGET gateway_service AND TARGET store_service)
+  add_dependencies(gateway_restart_test gateway_service store_service)
 endif()
 # Health, reflection and SIGTERM of every service binary, from a client that does not link
 # gRPC's reflection library (see the test's header).
