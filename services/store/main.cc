@@ -4,6 +4,7 @@
 //
 // Flags override the text-proto concepttree.v1.ServiceConfig given with --config.
 #include <cstdio>
+#include <filesystem>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
@@ -21,7 +22,9 @@ ABSL_FLAG(std::string, db, "", "SQLite database file (default: the config's data
 ABSL_FLAG(std::string, config, "", "text-proto concepttree.v1.ServiceConfig file");
 ABSL_FLAG(bool, sync_full, false, "PRAGMA synchronous = FULL and fsync'ed frame files (survives power loss)");
 ABSL_FLAG(int, busy_timeout_ms, 5000, "how long a write waits for another process's lock");
-ABSL_FLAG(std::string, import_root, "", "when set, ImportEpisode only reads directories inside it");
+ABSL_FLAG(std::string, import_root, "",
+          "ImportEpisode reads only directories inside it, without symbolic links (default: the database's "
+          "directory; \"/\" for anywhere)");
 
 int main(int argc, char** argv) {
   namespace cs = concepttree::services;
@@ -64,6 +67,11 @@ int main(int argc, char** argv) {
 
   cs::StoreServiceOptions svc;
   svc.import_root = absl::GetFlag(FLAGS_import_root);
+  if (svc.import_root.empty()) {
+    std::error_code ec;
+    svc.import_root = std::filesystem::absolute(so.database.path, ec).parent_path().string();
+    if (ec || svc.import_root.empty()) svc.import_root = ".";
+  }
   cs::StoreServiceImpl impl(store->get(), svc);
   auto host = cs::ServiceHost::BuildAndStart(server, {&impl});
   if (!host.ok()) {

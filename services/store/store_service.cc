@@ -116,19 +116,41 @@ grpc::Status StoreServiceImpl::ListTasks(grpc::ServerContext* ctx, const v1::Lis
   return ReplyList(store_->ListTasks(), out->mutable_tasks());
 }
 
+namespace {
+
+// A path the store may import from: inside `root` once every link is resolved, and no
+// symbolic link inside the episode directory (a frame file must not lead out of it). Every
+// refusal has the same message, whether the path exists or not. A directory inside the
+// root that does not exist is left to the import (NOT_FOUND), which may say so.
+absl::Status CheckImportPath(const std::string& root_dir, const std::string& requested) {
+  const absl::Status refused = absl::PermissionDeniedError(absl::StrCat(
+      "import_episode.path '", requested, "' is not an episode directory the store may import (inside its import root '",
+      root_dir, "', with no symbolic links)"));
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(root_dir, ec);
+  if (ec) return refused;
+  const fs::path path = fs::weakly_canonical(requested, ec);
+  if (ec) return refused;
+  const fs::path rel = path.lexically_relative(root);
+  if (rel.empty() || *rel.begin() == "..") return refused;
+  if (!fs::exists(path, ec)) return absl::OkStatus();
+  for (fs::recursive_directory_iterator it(path, fs::directory_options::none, ec), end; !ec && it != end;
+       it.increment(ec)) {
+    if (it->is_symlink(ec)) return refused;
+    if (it.depth() > 3) it.disable_recursion_pending();  // an episode is episode.json + frames/
+  }
+  return ec ? refused : absl::OkStatus();
+}
+
+}  // namespace
+
 grpc::Status StoreServiceImpl::ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req,
                                              v1::Episode* out) {
   CT_STORE_CHECK_CALL(ctx);
   if (req->path().empty()) return ToGrpcStatus(absl::InvalidArgumentError("import_episode.path is empty"));
-  if (!options_.import_root.empty()) {
-    std::error_code ec;
-    const auto root = std::filesystem::weakly_canonical(options_.import_root, ec);
-    const auto path = std::filesystem::weakly_canonical(req->path(), ec);
-    const auto rel = path.lexically_relative(root);
-    if (ec || rel.empty() || *rel.begin() == "..")
-      return ToGrpcStatus(absl::PermissionDeniedError(absl::StrCat(
-          "import_episode.path '", req->path(), "' is outside the store's import root '", options_.import_root, "'")));
-  }
+  if (!options_.import_root.empty())
+    if (absl::Status s = CheckImportPath(options_.import_root, req->path()); !s.ok()) return ToGrpcStatus(s);
   return Reply(store_->ImportEpisodeDir(req->path(), req->episode_id(), req->robot_id()), out);
 }
 

@@ -22,8 +22,10 @@
 namespace concepttree::services {
 
 struct StoreServiceOptions {
-  // When set, ImportEpisode only reads directories inside this one (PERMISSION_DENIED
-  // otherwise): the path is on the store's machine, chosen by the caller.
+  // When set, ImportEpisode only reads directories inside this one that hold no symbolic
+  // link (PERMISSION_DENIED otherwise, one message for every such path, so a caller cannot
+  // probe what exists outside): the path is on the store's machine, chosen by the caller.
+  // store_service sets it by default (the database's directory).
   std::string import_root;
 };
 

@@ -2,6 +2,8 @@
 // temporary file, called through the generated stub.
 #include "services/store/store_service.h"
 
+#include <filesystem>
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "services/common/server.h"
@@ -142,6 +144,25 @@ TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &ep_out).error_code(), grpc::StatusCode::PERMISSION_DENIED);
   imp.set_path(dir_.file("imports/../store.db.frames"));  // escapes the root through ".."
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &ep_out).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  // One message for every refused path: whether it exists outside the root cannot be probed.
+  auto refusal = [&](const std::string& path) {
+    imp.set_path(path);
+    const grpc::Status st = stub_->ImportEpisode(Ctx().get(), imp, &ep_out);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::PERMISSION_DENIED) << path;
+    std::string m = st.error_message();
+    const size_t at = m.find(path);
+    if (at != std::string::npos) m.replace(at, path.size(), "PATH");
+    return m;
+  };
+  EXPECT_EQ(refusal("/etc"), refusal("/no/such/dir/anywhere"));
+  // A symbolic link inside an episode directory (a frame leading out of it) is refused too.
+  const std::string linked = dir_.file("imports/linked_episode");
+  store::testing::WriteSmallEpisode(linked);
+  std::filesystem::create_symlink("/etc/hostname", linked + "/frames/stolen.png");
+  EXPECT_EQ(refusal(linked), refusal("/etc"));
+  // ... and so is an episode directory that is itself a link to outside the root.
+  std::filesystem::create_directory_symlink(dir_.file("."), dir_.file("imports/escape"));
+  EXPECT_EQ(refusal(dir_.file("imports/escape")), refusal("/etc"));
 }
 
 TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {

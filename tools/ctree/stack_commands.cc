@@ -64,7 +64,10 @@ std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, c
     v.insert(v.end(), {"--tls_dir", a.tls_dir});
   }
   if (s.name == "store") {
-    v.insert(v.end(), {"--db", data + "/store.db"});
+    // Episodes are imported from the project directory `stack up` runs in (and below it).
+    std::error_code ec;
+    const std::string here = fs::current_path(ec).string();
+    v.insert(v.end(), {"--db", data + "/store.db", "--import_root", ec ? data : here});
   } else {
     v.insert(v.end(), {"--store", a.store});
   }
