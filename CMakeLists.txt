@@ -14,6 +14,8 @@ endif()
 
 option(CT_WERROR "Treat compiler warnings as errors" OFF)
 option(CT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CT_TSAN "Build with ThreadSanitizer (the services' concurrency tests; scripts/test.sh CT_SANITIZE=thread)" OFF)
+option(CT_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; scripts/fuzz.sh)" OFF)
 option(CT_BUILD_TESTS "Build the tests" ON)
 option(CT_BUILD_BENCH "Build the benchmarks" ON)
 
@@ -25,15 +27,33 @@ endif()
 
 add_compile_options(-Wall -Wextra
   # OpenCV 4.6 headers mix enums in arithmetic, which C++20 deprecates.
-  -Wno-deprecated-enum-enum-conversion
+  -Wno-deprecated-enum-enum-conversion)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # GCC 12 reports false -Wrestrict positives inside std::string's operator+ at -O2
   # (GCC bug 105651); they would break -Werror builds on correct code.
-  -Wno-restrict)
+  add_compile_options(-Wno-restrict)
+endif()
 if(CT_WERROR)
   add_compile_options(-Werror)
 endif()
 if(CT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(CT_TSAN)
+  if(CT_SANITIZE)
+    message(FATAL_ERROR "CT_TSAN and CT_SANITIZE cannot be combined (ThreadSanitizer excludes ASan)")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
+if(CT_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "CT_FUZZ needs clang (cmake -DCMAKE_CXX_COMPILER=clang++); see scripts/fuzz.sh")
+  endif()
+  # Coverage for libFuzzer in every library; the fuzz targets link -fsanitize=fuzzer.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

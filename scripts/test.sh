@@ -2,6 +2,10 @@
 # The project's tests: set-up -> configure -> build -> ctest. Exit code is the tests'.
 #   scripts/test.sh                 # everything (build/ in the repository)
 #   CT_SANITIZE=1 scripts/test.sh   # ASan + UBSan build in build-asan/
+#   CT_SANITIZE=thread CT_BUILD_TARGETS="gateway_core_test gateway_rooms_test ingest_core_test" \
+#     CT_TEST_FILTER='gateway_core|gateway_rooms|ingest_core' scripts/test.sh
+#                                   # ThreadSanitizer build in build-tsan/ (concurrency tests)
+#   CT_BUILD_TARGETS="a b" ...      # build only these targets (default: everything)
 #   CT_TEST_FILTER=tree scripts/test.sh   # only tests whose name matches
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,13 +15,22 @@ jobs=${CT_JOBS:-$(nproc)}
 if [[ ${CT_SANITIZE:-0} == 1 ]]; then
   build=${CT_BUILD_DIR:-build-asan}
   extra=(-DCT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug)
+elif [[ ${CT_SANITIZE:-0} == thread ]]; then
+  build=${CT_BUILD_DIR:-build-tsan}
+  extra=(-DCT_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)
+  export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1 second_deadlock_stack=1}
 else
   build=${CT_BUILD_DIR:-build}
   extra=(-DCMAKE_BUILD_TYPE=${CT_BUILD_TYPE:-RelWithDebInfo})
 fi
 export CCACHE_DIR=${CCACHE_DIR:-$PWD/.ccache}
 cmake -S . -B "$build" -G Ninja -DCT_WERROR=${CT_WERROR:-ON} "${extra[@]}"
-cmake --build "$build" -j "$jobs"
+read -r -a targets <<< "${CT_BUILD_TARGETS:-}"
+if [[ ${#targets[@]} -gt 0 ]]; then
+  cmake --build "$build" -j "$jobs" --target "${targets[@]}"
+else
+  cmake --build "$build" -j "$jobs"
+fi
 args=(--test-dir "$build" --output-on-failure -j "$jobs" --timeout 600)
 [[ -n ${CT_TEST_FILTER:-} ]] && args+=(-R "$CT_TEST_FILTER")
 ctest "${args[@]}"

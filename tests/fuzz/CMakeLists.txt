@@ -1,0 +1,19 @@
+# libFuzzer targets (issue 10), built only with -DCT_FUZZ=ON and clang: scripts/fuzz.sh
+# configures build-fuzz/ and runs each for a given time on its corpus (corpus/<target>/).
+# Every target runs under AddressSanitizer and UndefinedBehaviorSanitizer.
+if(NOT CT_FUZZ)
+  return()
+endif()
+function(ct_add_fuzzer name)
+  cmake_parse_arguments(F "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE ${F_LIBS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+endfunction()
+ct_add_fuzzer(fuzz_image LIBS ct_image)
+ct_add_fuzzer(fuzz_model_file LIBS ct_model)
+ct_add_fuzzer(fuzz_csv LIBS ct_util)
+if(TARGET ct_sim)
+  ct_add_fuzzer(fuzz_episode_json LIBS ct_sim)
+endif()
