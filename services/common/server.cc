@@ -163,7 +163,7 @@ absl::Status FromGrpcStatus(const grpc::Status& s, const std::string& what) {
   if (s.ok()) return absl::OkStatus();
   std::string msg = s.error_message();
   if (s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) msg = "deadline exceeded" + (msg.empty() ? "" : ": " + msg);
-  if (s.error_code() == grpc::StatusCode::UNAVAILABLE) msg = "service unavailable (is it running?): " + msg;
+  if (s.error_code() == grpc::StatusCode::UNAVAILABLE) msg = "service unavailable (is it running, and does it need TLS certificates: --tls-dir?): " + msg;
   return absl::Status(static_cast<absl::StatusCode>(static_cast<int>(s.error_code())), absl::StrCat(what, ": ", msg));
 }
 

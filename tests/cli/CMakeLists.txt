@@ -2,3 +2,6 @@ add_test(NAME ctree_cli_tree_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/ctree_cli_test.sh $<TARGET_FILE:ctree> ${CMAKE_BINARY_DIR}/testdata/sklearn_tree)
 set_tests_properties(ctree_cli_tree_test PROPERTIES FIXTURES_REQUIRED sklearn_tree LABELS "cli;reference"
   ENVIRONMENT "CT_PYTHON=${CT_REFERENCE_PYTHON}")
+# ctree and `ctree stack up` on mutual TLS (certificates from scripts/make_certs.sh).
+add_test(NAME ctree_cli_tls_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/ctree_tls_test.sh $<TARGET_FILE:ctree> ${CMAKE_SOURCE_DIR})
+set_tests_properties(ctree_cli_tls_test PROPERTIES LABELS "cli;service" TIMEOUT 120)

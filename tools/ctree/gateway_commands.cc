@@ -125,14 +125,16 @@ absl::Status EStop(Args& a) {
   const std::string robot = a.Get("robot", "");
   const bool reset = a.Bool("reset");
   const std::string reason = a.Get("reason", reset ? "" : "operator e-stop from ctree");
+  // With TLS the gateway records the operator named by the certificate (a different
+  // --operator is refused there); in plaintext the operator names itself ($USER by default).
   const char* user = std::getenv("USER");
-  const std::string operator_id = a.Get("operator", user && *user ? user : "");
+  const std::string operator_id = a.Get("operator", !addr.tls_dir.empty() ? "" : user && *user ? user : "");
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   if (reset) {
     v1::ResetEStopRequest req;
     req.set_robot_id(robot);
-    if (operator_id.empty())
+    if (operator_id.empty() && addr.tls_dir.empty())
       return absl::InvalidArgumentError("an e-stop reset is recorded with who made it: pass --operator NAME");
     req.set_operator_id(operator_id);
     req.set_reason(reason);
@@ -144,7 +146,7 @@ absl::Status EStop(Args& a) {
     std::printf("e-stop reset%s by %s\n",
                 robot.empty() ? " (the global latch; robots latched on their own need --robot R)"
                               : (" for " + robot).c_str(),
-                operator_id.c_str());
+                operator_id.empty() ? a.Get("identity", "operator").c_str() : operator_id.c_str());
     return absl::OkStatus();
   }
   v1::EStopRequest req;
@@ -178,7 +180,7 @@ absl::Status Approve(Args& a) {
   const int dl = ClientDeadline(a);
   v1::ApproveRequest req;
   req.set_decision_id(a.Get("decision", ""));
-  req.set_operator_id(a.Get("operator", "ctree"));
+  req.set_operator_id(a.Get("operator", addr.tls_dir.empty() ? "ctree" : ""));  // TLS: the certificate's name
   RETURN_IF_ERROR(a.CheckAllUsed());
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode approve EPISODE_ID"));
   req.set_episode_id(id);
@@ -199,7 +201,7 @@ absl::Status Override(Args& a) {
   req.set_skill(skill);
   req.set_reason(a.Get("reason", ""));
   req.set_decision_id(a.Get("decision", ""));
-  req.set_operator_id(a.Get("operator", "ctree"));
+  req.set_operator_id(a.Get("operator", addr.tls_dir.empty() ? "ctree" : ""));  // TLS: the certificate's name
   RETURN_IF_ERROR(a.CheckAllUsed());
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode override EPISODE_ID --skill S"));
   req.set_episode_id(id);
