@@ -18,7 +18,7 @@ if [[ ${CT_SANITIZE:-0} == 1 ]]; then
 elif [[ ${CT_SANITIZE:-0} == thread ]]; then
   build=${CT_BUILD_DIR:-build-tsan}
   extra=(-DCT_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)
-  export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1 second_deadlock_stack=1}
+  export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/scripts/tsan.supp}
 else
   build=${CT_BUILD_DIR:-build}
   extra=(-DCMAKE_BUILD_TYPE=${CT_BUILD_TYPE:-RelWithDebInfo})

@@ -78,6 +78,7 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   job->state.set_state(v1::JOB_STATE_QUEUED);
   job->state.set_stage("queued");
   *job->state.mutable_request() = req;
+  v1::TrainingJob started;  // copied under the lock: the worker may already be updating it
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) return absl::UnavailableError("trainer is shutting down");
@@ -88,9 +89,10 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
     jobs_[job->state.job_id()] = job;
     job_order_.push_back(job->state.job_id());
     queue_.push_back(job);
+    started = job->state;
   }
   cv_.notify_all();
-  return job->state;
+  return started;
 }
 
 void TrainerEngine::ForgetEndedJobsLocked() {
