@@ -1,9 +1,14 @@
-// Random (version 4) UUIDs for decision, command and job ids.
+// Random (version 4) UUIDs for decision, command, session and job ids.
 //   std::string id = NewUuid();   // "3f1c6e2a-9b0d-4c1e-8f5a-2d7b9e0c4a61"
 //   std::string id = FormatUuidV4(rng(), rng());   // from a generator of the caller's
-// Thread-safety: safe; NewUuid draws from a generator per thread.
+// NewUuid's bits come from the kernel's CSPRNG (getrandom): a session or command id seen by
+// one peer does not predict the next (a seeded Mersenne Twister's would, after 312 outputs).
+// Thread-safety: safe.
 #pragma once
 
+#include <sys/random.h>
+
+#include <cerrno>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -33,12 +38,21 @@ inline std::string FormatUuidV4(uint64_t hi, uint64_t lo) {
 }
 
 inline std::string NewUuid() {
-  thread_local std::mt19937_64 rng([] {
-    std::random_device rd;
-    return (static_cast<uint64_t>(rd()) << 32) ^ rd();
-  }());
-  const uint64_t hi = rng();
-  return FormatUuidV4(hi, rng());
+  uint64_t bits[2] = {0, 0};
+  size_t got = 0;
+  while (got < sizeof bits) {
+    const ssize_t n = getrandom(reinterpret_cast<char*>(bits) + got, sizeof bits - got, 0);
+    if (n > 0) {
+      got += static_cast<size_t>(n);
+    } else if (errno != EINTR) {
+      // No getrandom (a very old kernel): std::random_device reads the same kernel source.
+      std::random_device rd;
+      bits[0] = (static_cast<uint64_t>(rd()) << 32) ^ rd();
+      bits[1] = (static_cast<uint64_t>(rd()) << 32) ^ rd();
+      break;
+    }
+  }
+  return FormatUuidV4(bits[0], bits[1]);
 }
 
 }  // namespace concepttree::util
