@@ -7,22 +7,13 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "common/util/csv.h"
+#include "services/common/log_fields.h"
 #include "services/common/server.h"
 
 namespace concepttree::services {
 namespace {
-
-std::string JsonText(absl::string_view s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '"' || c == '\\') o.push_back('\\');
-    if (static_cast<unsigned char>(c) >= 0x20) o.push_back(c);
-  }
-  return o;
-}
 
 absl::StatusOr<PeerIdentity> IdentityOf(const grpc::AuthContext &ctx) {
   const auto subjects = ctx.FindPropertyValues(GRPC_X509_SUBJECT_PROPERTY_NAME);
@@ -65,9 +56,11 @@ class RoleCheck final : public grpc::AuthMetadataProcessor {
  private:
   grpc::Status Deny(const std::string &method, const std::string &who, grpc::StatusCode code,
                     const std::string &why) const {
-    LogLine(service_, absl::StrFormat("\"event\":\"security_denied\",\"method\":\"%s\",\"peer\":\"%s\","
-                                      "\"code\":%d,\"reason\":\"%s\"",
-                                      JsonText(method), JsonText(who), static_cast<int>(code), JsonText(why)));
+    LogLine(service_, LogFields({{"event", "security_denied"},
+                                 {"method", method},
+                                 {"peer", who},
+                                 {"code", static_cast<int>(code)},
+                                 {"reason", why}}));
     return grpc::Status(code, why);
   }
   std::string service_;

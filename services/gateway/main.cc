@@ -6,7 +6,6 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
-#include "absl/strings/str_cat.h"
 #include "services/common/config.h"
 #include "services/common/log_fields.h"
 #include "services/common/security_flags.h"
@@ -88,7 +87,7 @@ int main(int argc, char** argv) {
   for (int attempt = 1;; ++attempt) {
     auto reconciled = core.ReconcileUnresolvedCommands();
     if (reconciled.ok()) {
-      cs::LogLine("gateway", absl::StrCat("\"event\":\"commands_reconciled\",\"count\":", *reconciled));
+      cs::LogLine("gateway", cs::LogFields({{"event", "commands_reconciled"}, {"count", *reconciled}}));
       break;
     }
     if (attempt == 10) {

@@ -131,7 +131,7 @@ TEST(GatewayProcess, ARestartedGatewayReconcilesTheCommandsItsPredecessorLeftOpe
   open.set_unresolved_only(true);
   ASSERT_TRUE(unary([&](grpc::ClientContext* c) { return store->ListCommands(c, open, &listed); }).ok());
   EXPECT_EQ(listed.commands_size(), 0) << "nothing is left open";
-  EXPECT_THAT(s.Log("gateway"), HasSubstr("\"event\":\"commands_reconciled\",\"count\":2"));
+  EXPECT_THAT(s.Log("gateway"), HasSubstr("\"count\":2,\"event\":\"commands_reconciled\""));
   // Neither id nor unresolved_only: a clear refusal.
   const grpc::Status bad =
       unary([&](grpc::ClientContext* c) { return store->ListCommands(c, v1::ListCommandsRequest(), &listed); });
