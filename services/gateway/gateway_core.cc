@@ -205,25 +205,22 @@ void GatewayCore::Ticker() {
     if (state_.shutdown) break;
     std::vector<std::shared_ptr<ControllerLink>> to_close;
     std::vector<std::string> lost_why;
-    const auto now = state_.Now();
-    for (RobotSession* r : state_.sessions.Silent(now)) {
-      const int64_t lost_after = state_.sessions.LostAfterMs(*r);
+    auto lose = [&](RobotSession* r, const std::string& why) {
       const size_t before = to_close.size();
-      state_.LoseSessionLocked(r, absl::StrCat("no message for ", SessionTable::SilentMs(*r, now), " ms (heartbeat ",
-                                               r->heartbeat_ms, " ms, lost after ", lost_after, " ms)"),
-                               &to_close);
+      state_.LoseSessionLocked(r, why, &to_close);
       if (to_close.size() > before) lost_why.push_back(r->lost_reason);
-    }
+    };
+    const auto now = state_.Now();
+    for (RobotSession* r : state_.sessions.Silent(now))
+      lose(r, absl::StrCat("no message for ", SessionTable::SilentMs(*r, now), " ms (heartbeat ", r->heartbeat_ms,
+                           " ms, lost after ", state_.sessions.LostAfterMs(*r), " ms)"));
     // A connected controller that does not confirm a stop in time is not trusted to have
     // stopped: its session ends, so nothing more is sent to it until it registers again.
     const auto ack_timeout = std::chrono::milliseconds(state_.options.estop_ack_timeout_ms);
     for (const auto& [id, r] : state_.sessions.robots()) {
       if (!r->connected() || r->estop_id.empty() || r->estop_acknowledged || now - r->estop_sent < ack_timeout)
         continue;
-      const size_t before = to_close.size();
-      state_.LoseSessionLocked(r.get(), absl::StrCat("did not acknowledge the e-stop within ",
-                                                     state_.options.estop_ack_timeout_ms, " ms"), &to_close);
-      if (to_close.size() > before) lost_why.push_back(r->lost_reason);
+      lose(r.get(), absl::StrCat("did not acknowledge the e-stop within ", state_.options.estop_ack_timeout_ms, " ms"));
     }
     if (now >= next_beat) {
       next_beat = now + std::chrono::milliseconds(state_.options.heartbeat_ms);
@@ -232,9 +229,7 @@ void GatewayCore::Ticker() {
       for (const auto& [id, r] : state_.sessions.robots()) {
         if (!r->connected() || !r->link || r->link->Send(hb, false)) continue;
         // The stream takes no more messages (the controller stopped reading, or it closed).
-        const size_t before = to_close.size();
-        state_.LoseSessionLocked(r.get(), "the controller stream takes no more messages", &to_close);
-        if (to_close.size() > before) lost_why.push_back(r->lost_reason);
+        lose(r.get(), "the controller stream takes no more messages");
       }
     }
     if (!to_close.empty()) {

@@ -10,21 +10,13 @@
 namespace concepttree::closed_loop_test {
 namespace {
 
-std::string MakeCertsDir() {
-  char tmpl[] = "/tmp/ct_tls_certs_XXXXXX";
-  if (!mkdtemp(tmpl)) return "";
-  const char* src = std::getenv("CT_SOURCE_DIR");
-  const std::string cmd = std::string(src ? src : ".") + "/scripts/make_certs.sh " + tmpl +
-                          " store:service ingest:service concept:service policy:service gateway:service"
-                          " labeler:service operator:operator viewer:viewer " +
-                          kRobot + ":controller > /dev/null";
-  return std::system(cmd.c_str()) == 0 ? std::string(tmpl) : "";
-}
-
 class ClosedLoopOverTls : public ClosedLoop {
  protected:
   static void SetUpTestSuite() {
-    certs_ = new std::string(MakeCertsDir());
+    certs_ = new std::string(testing::MakeTestCertificates(
+        std::string("store:service ingest:service concept:service policy:service gateway:service "
+                    "labeler:service operator:operator viewer:viewer ") +
+        kRobot + ":controller"));
     ASSERT_FALSE(certs_->empty()) << "scripts/make_certs.sh failed";
     SetUpStack(*certs_);
   }

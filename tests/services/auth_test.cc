@@ -48,19 +48,11 @@ namespace {
 
 using ::testing::HasSubstr;
 
-std::string SourceDir() {
-  const char *s = std::getenv("CT_SOURCE_DIR");
-  return s ? s : ".";
-}
-
-// Runs scripts/make_certs.sh into a fresh directory; fails the test when it
-// cannot.
-std::string MakeCerts(const std::string &args) {
-  char tmpl[] = "/tmp/ct_certs_XXXXXX";
-  EXPECT_NE(mkdtemp(tmpl), nullptr);
-  const std::string cmd = SourceDir() + "/scripts/make_certs.sh " + tmpl + " " + args + " > /dev/null";
-  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  return tmpl;
+// Fails the test when scripts/make_certs.sh cannot make them.
+std::string MakeCerts(const std::string &identities) {
+  std::string dir = testing::MakeTestCertificates(identities);
+  EXPECT_FALSE(dir.empty()) << "scripts/make_certs.sh failed for " << identities;
+  return dir;
 }
 
 // Made once per test binary, removed at exit.

@@ -43,6 +43,19 @@ std::string BinaryDir() {
   return std::string(b ? b : ".") + "/bin";
 }
 
+std::string MakeTestCertificates(const std::string& identities) {
+  char tmpl[] = "/tmp/ct_certs_XXXXXX";
+  if (!mkdtemp(tmpl)) return "";
+  const char* src = std::getenv("CT_SOURCE_DIR");
+  const std::string cmd =
+      absl::StrCat(src ? src : ".", "/scripts/make_certs.sh ", tmpl, " ", identities, " > /dev/null");
+  if (std::system(cmd.c_str()) != 0) {
+    std::filesystem::remove_all(tmpl);
+    return "";
+  }
+  return tmpl;
+}
+
 namespace {
 
 const std::map<std::string, std::string>& Binaries() {

@@ -21,6 +21,9 @@ namespace concepttree::testing {
 
 int FreeLoopbackPort();
 std::string BinaryDir();
+// A fresh directory of certificates from scripts/make_certs.sh (the source tree from
+// $CT_SOURCE_DIR) for `identities` ("name:role ..."); "" when the script fails.
+std::string MakeTestCertificates(const std::string& identities);
 
 class LocalStack {
  public:
