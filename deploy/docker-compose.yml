@@ -43,7 +43,7 @@ services:
   gateway:
     <<: *service
     entrypoint: ["gateway_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50056", "--store", "store:50054",
-                 "--concept_service", "concept:50052", "--policy", "policy:50053", "--ingest", "ingest:50051",
+                 "--policy", "policy:50053", "--ingest", "ingest:50051",
                  "--estop_state", "/data/gateway_estop.json"]
     ports: ["127.0.0.1:50056:50056"]
     depends_on: [store, policy, ingest]

@@ -3,8 +3,7 @@
 //   ASSIGN_OR_RETURN(v1::ServiceConfig cfg, LoadServiceConfig(absl::GetFlag(FLAGS_config)));
 //   ServerOptions opt = ServerOptionsFrom(cfg, "store", "127.0.0.1:50054");
 //
-// Default ports: ingest 50051, concept 50052, policy 50053, store 50054, trainer 50055,
-// gateway 50056, all on 127.0.0.1.
+// Default addresses: service_catalog.h (ports 50051-50056 on 127.0.0.1).
 #pragma once
 
 #include <string>
@@ -12,15 +11,9 @@
 #include "absl/status/statusor.h"
 #include "concepttree/v1/config.pb.h"
 #include "services/common/server.h"
+#include "services/common/service_catalog.h"
 
 namespace concepttree::services {
-
-inline constexpr char kDefaultIngest[] = "127.0.0.1:50051";
-inline constexpr char kDefaultConcept[] = "127.0.0.1:50052";
-inline constexpr char kDefaultPolicy[] = "127.0.0.1:50053";
-inline constexpr char kDefaultStore[] = "127.0.0.1:50054";
-inline constexpr char kDefaultTrainer[] = "127.0.0.1:50055";
-inline constexpr char kDefaultGateway[] = "127.0.0.1:50056";
 
 // Empty path: an empty config (all defaults).
 absl::StatusOr<v1::ServiceConfig> LoadServiceConfig(const std::string& path);

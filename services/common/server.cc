@@ -140,7 +140,7 @@ void BlockTerminationSignals() {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 
-int ServiceHost::RunUntilSignal() {
+int ServiceHost::RunUntilSignal(const std::function<void()>& before_shutdown) {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
@@ -148,6 +148,7 @@ int ServiceHost::RunUntilSignal() {
   int sig = 0;
   sigwait(&set, &sig);
   LogLine(options_.name, absl::StrFormat("\"event\":\"signal\",\"signal\":%d", sig));
+  if (before_shutdown) before_shutdown();
   Shutdown();
   return 0;
 }

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -52,8 +53,10 @@ class ServiceHost {
   // Marks the service NOT_SERVING, stops accepting calls and waits up to the grace
   // period for in-flight calls. Idempotent.
   void Shutdown();
-  // Blocks until SIGTERM/SIGINT (or Shutdown()), then shuts down gracefully. Returns 0.
-  int RunUntilSignal();
+  // Blocks until SIGTERM/SIGINT, runs `before_shutdown` (to end long calls, e.g. running
+  // episodes, so the grace period is not spent on them), then shuts down gracefully.
+  // Returns 0.
+  int RunUntilSignal(const std::function<void()>& before_shutdown = {});
 
  private:
   ServiceHost() = default;

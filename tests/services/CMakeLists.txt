@@ -13,7 +13,7 @@ endif()
 # Health, reflection and SIGTERM of every service binary, from a client that does not link
 # gRPC's reflection library (see the test's header).
 ct_add_test(NAME service_reflection_test SOURCES reflection_test.cc
-  LIBS ct_reflection_client ct_grpc LABELS "service")
+  LIBS ct_reflection_client ct_grpc ct_service_catalog LABELS "service")
 if(TARGET service_reflection_test)
   foreach(bin store_service concept_service policy_service ingest_service trainer_service gateway_service)
     if(TARGET ${bin})

@@ -29,6 +29,7 @@
 #include <iterator>
 
 #include "common/store/store.h"
+#include "common/util/csv.h"
 #include "concepttree/v1/concept.grpc.pb.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
 #include "concepttree/v1/ingest.grpc.pb.h"
@@ -336,6 +337,26 @@ TEST(ServiceBinaries, RefuseToStartWithoutCertificatesUnlessInsecureOnLoopback) 
   EXPECT_EQ(code, 2);
   EXPECT_THAT(log, HasSubstr("ca.pem"));
   EXPECT_FALSE(std::filesystem::exists(db)) << "a refusing store must not create its database";
+  std::filesystem::remove_all(tmpl);
+}
+
+// ServiceMain: a flag naming a peer the service does not call is refused, and so is a
+// config file that does not parse, each with the reason and exit status 2.
+TEST(ServiceBinaries, RefuseAPeerFlagTheyDoNotUseAndAnUnreadableConfig) {
+  const std::string bin = testing::BinaryDir() + "/store_service";
+  ASSERT_TRUE(std::filesystem::exists(bin)) << bin;
+  char tmpl[] = "/tmp/ct_auth_bin_XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  const std::string db = std::string(tmpl) + "/store.db";
+  auto [code, log] = RunToExit({bin, "--listen", "127.0.0.1:0", "--db", db, "--insecure", "--policy", "127.0.0.1:1"});
+  EXPECT_EQ(code, 2);
+  EXPECT_THAT(log, HasSubstr("--policy is not used: store_service does not call that service"));
+  const std::string cfg = std::string(tmpl) + "/bad.textproto";
+  ASSERT_TRUE(util::WriteFile(cfg, "server { listen_adress: \"x\" }\n").ok());
+  std::tie(code, log) = RunToExit({bin, "--db", db, "--insecure", "--config", cfg});
+  EXPECT_EQ(code, 2);
+  EXPECT_THAT(log, HasSubstr("bad.textproto: not a valid concepttree.v1.ServiceConfig text proto"));
+  EXPECT_FALSE(std::filesystem::exists(db));
   std::filesystem::remove_all(tmpl);
 }
 

@@ -1,10 +1,14 @@
 // The shipped example configs parse as concepttree.v1.ServiceConfig, and bad ones fail
 // with a message naming the file.
 #include <filesystem>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "services/common/config.h"
+#include "services/common/service_catalog.h"
 
 namespace concepttree::services {
 namespace {
@@ -44,6 +48,29 @@ TEST(ServiceConfig, DefaultsAndErrors) {
   EXPECT_EQ(PeerAddress("", "", "a:1"), "a:1");
   EXPECT_EQ(PeerAddress("", "b:2", "a:1"), "b:2");
   EXPECT_EQ(PeerAddress("c:3", "b:2", "a:1"), "c:3");
+}
+
+// The catalog is the one table of services: each starts after the services it calls, its
+// peer flag is a field of the config's Peers (so the flag and the config name the same
+// thing), ports are distinct, and PeerArguments gives exactly the declared peers.
+TEST(ServiceCatalog, PeersComeFirstAndNameConfigFields) {
+  std::set<std::string> started, ports;
+  for (const ServiceEntry& e : ServiceCatalog()) {
+    for (const std::string& p : e.peers) {
+      EXPECT_TRUE(started.count(p)) << e.name << " calls " << p << " which starts later (or is unknown)";
+    }
+    EXPECT_NE(v1::Peers::descriptor()->FindFieldByName(e.peer_flag), nullptr) << e.peer_flag;
+    EXPECT_TRUE(ports.insert(e.default_address).second) << e.default_address;
+    EXPECT_EQ(e.binary, e.name + "_service");
+    EXPECT_EQ(FindService(e.name), &e);
+    started.insert(e.name);
+  }
+  EXPECT_EQ(ServiceCatalog().size(), 6u);
+  EXPECT_EQ(FindService("nonexistent"), nullptr);
+  const auto args = PeerArguments("gateway", [](const std::string& peer) { return peer + ":1"; });
+  EXPECT_EQ(args, (std::vector<std::string>{"--store", "store:1", "--policy", "policy:1", "--ingest", "ingest:1"}));
+  EXPECT_TRUE(PeerArguments("store", [](const std::string&) { return "x"; }).empty());
+  EXPECT_EQ(PeerArguments("trainer", [](const std::string&) { return "x"; }).size(), 6u);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include "common/util/status_macros.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "services/common/server.h"
+#include "services/common/service_catalog.h"
 #include "tests/services/service_process.h"
 
 namespace concepttree::testing {
@@ -58,13 +59,6 @@ std::string MakeTestCertificates(const std::string& identities) {
 
 namespace {
 
-const std::map<std::string, std::string>& Binaries() {
-  static const std::map<std::string, std::string> m = {
-      {"store", "store_service"},     {"concept", "concept_service"}, {"policy", "policy_service"},
-      {"ingest", "ingest_service"},   {"trainer", "trainer_service"}, {"gateway", "gateway_service"}};
-  return m;
-}
-
 bool Healthy(const std::string& addr) {
   auto stub = grpc::health::v1::Health::NewStub(services::MakeChannel(addr));
   grpc::ClientContext ctx;
@@ -99,9 +93,9 @@ absl::StatusOr<std::unique_ptr<LocalStack>> LocalStack::Start(const std::vector<
 }
 
 absl::Status LocalStack::Launch(const std::string& name) {
-  auto it = Binaries().find(name);
-  if (it == Binaries().end()) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
-  const std::string bin = BinaryDir() + "/" + it->second;
+  const services::ServiceEntry* entry = services::FindService(name);
+  if (entry == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
+  const std::string bin = BinaryDir() + "/" + entry->binary;
   if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
   std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
   if (tls_dir_.empty()) {
@@ -109,16 +103,10 @@ absl::Status LocalStack::Launch(const std::string& name) {
   } else {
     args.insert(args.end(), {"--tls_dir", tls_dir_});
   }
-  if (name == "store") {
-    args.insert(args.end(), {"--db", data_dir_ + "/store.db"});
-  } else {
-    args.insert(args.end(), {"--store", addresses_["store"]});
-  }
-  if (name == "policy" || name == "trainer" || name == "gateway")
-    args.insert(args.end(), {"--concept_service", addresses_["concept"]});
-  if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", addresses_["policy"]});
-  if (name == "gateway")
-    args.insert(args.end(), {"--ingest", addresses_["ingest"], "--estop_state", data_dir_ + "/gateway_estop.json"});
+  const auto peers = services::PeerArguments(name, [this](const std::string& peer) { return addresses_[peer]; });
+  args.insert(args.end(), peers.begin(), peers.end());
+  if (name == "store") args.insert(args.end(), {"--db", data_dir_ + "/store.db"});
+  if (name == "gateway") args.insert(args.end(), {"--estop_state", data_dir_ + "/gateway_estop.json"});
   // A restart appends to the log; its listening line is looked for after what is there.
   const std::string log = data_dir_ + "/" + name + ".log";
   std::error_code ec;

@@ -26,6 +26,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "gtest/gtest.h"
+#include "services/common/service_catalog.h"
 #include "tests/services/service_process.h"
 
 namespace {
@@ -85,15 +86,10 @@ class Services : public ::testing::Test {
     Proc& p = (*procs_)[name];
     auto addr = [](const char* n) { return (*procs_)[n].address; };
     std::vector<std::string> args = {Bin(name + "_service"), "--listen", "127.0.0.1:0", "--insecure"};
-    if (name == "store") {
-      args.insert(args.end(), {"--db", *dir_ + "/store.db"});
-    } else {
-      args.insert(args.end(), {"--store", addr("store")});
-    }
-    if (name == "policy" || name == "trainer" || name == "gateway")
-      args.insert(args.end(), {"--concept_service", addr("concept")});
-    if (name == "trainer" || name == "gateway") args.insert(args.end(), {"--policy", addr("policy")});
-    if (name == "gateway") args.insert(args.end(), {"--ingest", addr("ingest"), "--estop_state", *dir_ + "/estop.json"});
+    const auto peers = concepttree::services::PeerArguments(name, [&](const std::string& peer) { return addr(peer.c_str()); });
+    args.insert(args.end(), peers.begin(), peers.end());
+    if (name == "store") args.insert(args.end(), {"--db", *dir_ + "/store.db"});
+    if (name == "gateway") args.insert(args.end(), {"--estop_state", *dir_ + "/estop.json"});
     p.log = *dir_ + "/" + name + ".log";
     p.pid = concepttree::testing::SpawnWithLog(args, p.log);
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);

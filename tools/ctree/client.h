@@ -4,17 +4,18 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "services/common/service_catalog.h"
 #include "tools/ctree/args.h"
 
 namespace concepttree::cli {
 
 struct StackAddresses {
-  std::string ingest = "127.0.0.1:50051";
-  std::string concept_addr = "127.0.0.1:50052";
-  std::string policy = "127.0.0.1:50053";
-  std::string store = "127.0.0.1:50054";
-  std::string trainer = "127.0.0.1:50055";
-  std::string gateway = "127.0.0.1:50056";
+  std::string ingest = services::kDefaultIngest;
+  std::string concept_addr = services::kDefaultConcept;
+  std::string policy = services::kDefaultPolicy;
+  std::string store = services::kDefaultStore;
+  std::string trainer = services::kDefaultTrainer;
+  std::string gateway = services::kDefaultGateway;
   // Mutual TLS: the certificates' directory (scripts/make_certs.sh); empty = plaintext.
   std::string tls_dir;
   std::string Of(const std::string& service) const;

@@ -17,6 +17,7 @@
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "services/common/security.h"
+#include "services/common/service_catalog.h"
 #include "tools/ctree/client.h"
 #include "tools/ctree/command.h"
 
@@ -25,19 +26,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct ServiceDef {
-  std::string name;
-  std::string binary;
-  int port_offset;
-};
-
-const std::vector<ServiceDef>& Services() {
-  static const std::vector<ServiceDef> s = {
-      {"store", "store_service", 3},     {"concept", "concept_service", 1}, {"policy", "policy_service", 2},
-      {"ingest", "ingest_service", 0},   {"trainer", "trainer_service", 4}, {"gateway", "gateway_service", 5},
-  };
-  return s;
-}
+using services::ServiceCatalog;
+using services::ServiceEntry;
 
 std::string BinDir() {
   std::error_code ec;
@@ -55,7 +45,7 @@ int ReadPid(const std::string& path) {
 
 bool Alive(int pid) { return pid > 0 && kill(pid, 0) == 0; }
 
-std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, const std::string& data) {
+std::vector<std::string> ArgsFor(const ServiceEntry& s, const StackAddresses& a, const std::string& data) {
   std::vector<std::string> v = {"--listen", a.Of(s.name)};
   // Mutual TLS with the stack's certificates, or plaintext on loopback (Up checks the host).
   if (a.tls_dir.empty()) {
@@ -63,17 +53,15 @@ std::vector<std::string> ArgsFor(const ServiceDef& s, const StackAddresses& a, c
   } else {
     v.insert(v.end(), {"--tls_dir", a.tls_dir});
   }
+  const auto peers = services::PeerArguments(s.name, [&a](const std::string& peer) { return a.Of(peer); });
+  v.insert(v.end(), peers.begin(), peers.end());
   if (s.name == "store") {
     // Episodes are imported from the project directory `stack up` runs in (and below it).
     std::error_code ec;
     const std::string here = fs::current_path(ec).string();
     v.insert(v.end(), {"--db", data + "/store.db", "--import_root", ec ? data : here});
-  } else {
-    v.insert(v.end(), {"--store", a.store});
   }
-  if (s.name == "policy" || s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--concept_service", a.concept_addr});
-  if (s.name == "trainer" || s.name == "gateway") v.insert(v.end(), {"--policy", a.policy});
-  if (s.name == "gateway") v.insert(v.end(), {"--ingest", a.ingest, "--estop_state", data + "/gateway_estop.json"});
+  if (s.name == "gateway") v.insert(v.end(), {"--estop_state", data + "/gateway_estop.json"});
   return v;
 }
 
@@ -119,7 +107,7 @@ absl::Status Up(Args& a) {
   const std::string bin = BinDir();
   std::vector<std::string> wanted;
   if (!only.empty()) wanted = absl::StrSplit(only, ',');
-  for (const auto& s : Services()) {
+  for (const auto& s : ServiceCatalog()) {
     if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), s.name) == wanted.end()) continue;
     const std::string path = bin + "/" + s.binary;
     if (!fs::exists(path)) {
@@ -160,7 +148,7 @@ absl::Status Down(Args& a) {
   const std::string data = a.Get("data", "var/ctree");
   RETURN_IF_ERROR(a.CheckAllUsed());
   // Reverse order: dependants first.
-  for (auto it = Services().rbegin(); it != Services().rend(); ++it) {
+  for (auto it = ServiceCatalog().rbegin(); it != ServiceCatalog().rend(); ++it) {
     const int pid = ReadPid(PidFile(data, it->name));
     if (!Alive(pid)) {
       std::remove(PidFile(data, it->name).c_str());
@@ -190,7 +178,7 @@ absl::Status Status(Args& a) {
   StackAddresses ad = addr.ok() ? *addr : StackAddresses{};
   RETURN_IF_ERROR(UseTls(ad.tls_dir, "operator"));
   std::printf("%-8s %-8s %-22s %s\n", "service", "pid", "address", "health");
-  for (const auto& s : Services()) {
+  for (const auto& s : ServiceCatalog()) {
     const int pid = ReadPid(PidFile(data, s.name));
     const std::string health = CheckHealth(ad.Of(s.name), 1000);
     std::printf("%-8s %-8s %-22s %s\n", s.name.c_str(), Alive(pid) ? std::to_string(pid).c_str() : "-",
