@@ -82,6 +82,14 @@ absl::StatusOr<v1::ModelFile> ReadModelFile(const std::string& path) {
   return ParseModelFile(bytes, path);
 }
 
+v1::TreeCriterion CriterionToProto(tree::Criterion c) {
+  return c == tree::Criterion::kGini ? v1::TREE_CRITERION_GINI : v1::TREE_CRITERION_ENTROPY;
+}
+
+v1::ClassWeight ClassWeightToProto(tree::ClassWeight w) {
+  return w == tree::ClassWeight::kBalanced ? v1::CLASS_WEIGHT_BALANCED : v1::CLASS_WEIGHT_NONE;
+}
+
 void TreeToProto(const tree::TreeModel& t, v1::TreeParams* p) {
   p->Clear();
   p->mutable_children_left()->Add(t.children_left.begin(), t.children_left.end());

@@ -19,6 +19,7 @@
 #include <string_view>
 
 #include "absl/status/statusor.h"
+#include "common/tree/tree_learner.h"
 #include "common/tree/tree_model.h"
 #include "concepttree/v1/model.pb.h"
 
@@ -35,6 +36,9 @@ absl::Status WriteModelFile(const std::string& path, const v1::ModelFile& model)
 absl::StatusOr<v1::ModelFile> ReadModelFile(const std::string& path);
 
 void TreeToProto(const tree::TreeModel& tree, v1::TreeParams* out);
+// The learner's options as TrainingMetadata records them.
+v1::TreeCriterion CriterionToProto(tree::Criterion c);
+v1::ClassWeight ClassWeightToProto(tree::ClassWeight w);
 // Validates the arrays (lengths, child ids, features) before returning the model.
 absl::StatusOr<tree::TreeModel> TreeFromProto(const v1::TreeParams& p);
 

@@ -250,8 +250,8 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   auto* tr = mf.mutable_training();
   tr->set_skill_loss_weight(options.lambda);
   tr->set_max_depth(to.max_depth);
-  tr->set_criterion(tree::CriterionName(to.criterion));
-  tr->set_class_weight(tree::ClassWeightName(to.class_weight));
+  tr->set_criterion(model::CriterionToProto(to.criterion));
+  tr->set_class_weight(model::ClassWeightToProto(to.class_weight));
   tr->set_seed(options.seed);
   tr->set_num_frames(n);
   int64_t tree_rows = 0;

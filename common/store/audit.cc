@@ -30,9 +30,10 @@ absl::Status ValidateAuditFilter(const v1::AuditRequest& f) {
     return absl::InvalidArgumentError(absl::StrCat("audit.page_size must be >= 0 (0 = 100), got ", f.page_size()));
   if (f.limit() < 0)
     return absl::InvalidArgumentError(absl::StrCat("audit.limit must be >= 0 (0 = no limit), got ", f.limit()));
-  if (f.intervened() < 0 || f.intervened() > 2)
+  if (!v1::InterventionFilter_IsValid(f.intervened()))
     return absl::InvalidArgumentError(absl::StrCat(
-        "audit.intervened must be 0 (any), 1 (only intervened) or 2 (only not intervened), got ", f.intervened()));
+        "audit.intervened must be INTERVENTION_FILTER_ANY (0), _INTERVENED (1) or _NOT_INTERVENED (2), got ",
+        f.intervened()));
   if (f.has_since() && f.has_until() && ToNs(f.since()) > ToNs(f.until()))
     return absl::InvalidArgumentError("audit.since is after audit.until");
   return absl::OkStatus();
@@ -64,8 +65,8 @@ AuditSql BuildAuditSql(const v1::AuditRequest& f) {
   if (!f.concept_on_path().empty())
     add("EXISTS (SELECT 1 FROM decision_path_concepts p WHERE p.decision_id = d.decision_id AND p.concept_name = ",
         f.concept_on_path(), ")");
-  if (f.intervened() == 1) absl::StrAppend(&where, " AND EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
-  if (f.intervened() == 2)
+  if (f.intervened() == v1::INTERVENTION_FILTER_INTERVENED) absl::StrAppend(&where, " AND EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
+  if (f.intervened() == v1::INTERVENTION_FILTER_NOT_INTERVENED)
     absl::StrAppend(&where, " AND NOT EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
   const int n = static_cast<int>(out.binds.size());
   out.first = absl::StrCat("SELECT ", kDecisionColumns, " FROM decisions d", where,

@@ -241,7 +241,7 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   out->set_predicted_skill(d->skill());
   std::lock_guard<std::mutex> lock(state_->mu);
   if (e_->report.model_version().empty()) e_->report.set_model_version(d->model_version());
-  v1::EpisodeEvent ev = state_->EventFor(*e_, "decision", out->step(),
+  v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_DECISION, out->step(),
                                          absl::StrCat("model ", d->model_version(), ", frame ", frame.frame_id(),
                                                       " (sequence ", frame.sequence(), "), ", d->path().steps_size(),
                                                       " nodes on the path, min margin ", d->min_margin()));
@@ -278,7 +278,7 @@ void EpisodeRunner::RecordRejection(const std::string& skill, const std::string&
   *c->result.mutable_ended() = c->result.sent();
   StoreCommand(c->result);
   std::lock_guard<std::mutex> lock(state_->mu);
-  v1::EpisodeEvent ev = state_->EventFor(*e_, "rejected", out->step(), reject);
+  v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_REJECTED, out->step(), reject);
   ev.set_skill(skill);
   ev.set_decision_id(out->decision_id());
   ev.set_command_state(v1::COMMAND_STATE_REJECTED);
@@ -319,7 +319,7 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
     state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, "controller stream closed; not sent");
     return c->result;
   }
-  v1::EpisodeEvent ev = state_->EventFor(*e_, "command", step, absl::StrCat("sequence ", c->result.sequence()));
+  v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_COMMAND, step, absl::StrCat("sequence ", c->result.sequence()));
   ev.set_skill(skill);
   ev.set_command_id(c->result.command_id());
   ev.set_decision_id(decision_id);

@@ -111,7 +111,7 @@ absl::StatusOr<std::shared_ptr<Episode>> EpisodeRunner::Start(GatewayState* stat
   std::shared_ptr<Episode> ep = *e;
   {
     std::lock_guard<std::mutex> lock(state->mu);
-    state->EmitLocked(state->EventFor(*ep, "started", -1,
+    state->EmitLocked(state->EventFor(*ep, v1::EPISODE_EVENT_STARTED, -1,
                                       absl::StrCat(ModeName(ep->mode), " episode of ", ep->task, " on ", ep->robot_id,
                                                    ", at most ", ep->max_steps, " steps")));
   }
@@ -223,7 +223,7 @@ v1::EpisodeReport EpisodeRunner::Finish(const EpisodeOutcome& outcome) {
         r->link->Send(m, false);
       }
     }
-    state_->EmitLocked(state_->EventFor(*e, "ended", -1, outcome.end_reason));
+    state_->EmitLocked(state_->EventFor(*e, v1::EPISODE_EVENT_ENDED, -1, outcome.end_reason));
     state_->Log(LogFields({{"event", "episode_ended"}, {"episode_id", e->id}, {"reason", outcome.end_reason},
                            {"steps", e->report.steps_size()}, {"completed", e->report.completed()},
                            {"completion_rate", e->report.completion_rate()}}));
@@ -246,7 +246,7 @@ void EpisodeRunner::StoreCommand(const v1::CommandResult& c) {
   state_->Log(LogFields({{"event", "command_not_stored"}, {"command_id", c.command_id()}, {"episode_id", e_->id},
                          {"error", std::string(last.message())}}));
   std::lock_guard<std::mutex> lock(state_->mu);
-  v1::EpisodeEvent ev = state_->EventFor(*e_, "store_error", c.step(),
+  v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_STORE_ERROR, c.step(),
                                          absl::StrCat("command ", c.command_id(), " not stored: ", last.ToString()));
   ev.set_command_id(c.command_id());
   state_->EmitLocked(std::move(ev));
@@ -266,7 +266,7 @@ void EpisodeRunner::StoreReport() {
                          {"error", std::string(last.message())}}));
   std::lock_guard<std::mutex> lock(state_->mu);
   state_->EmitLocked(
-      state_->EventFor(*e_, "store_error", -1, absl::StrCat("episode report not stored: ", last.ToString())));
+      state_->EventFor(*e_, v1::EPISODE_EVENT_STORE_ERROR, -1, absl::StrCat("episode report not stored: ", last.ToString())));
 }
 
 }  // namespace concepttree::services

@@ -6,7 +6,7 @@
 
 namespace concepttree::services {
 
-v1::EpisodeEvent EventLog::Make(const std::string& episode_id, const std::string& robot_id, const std::string& kind,
+v1::EpisodeEvent EventLog::Make(const std::string& episode_id, const std::string& robot_id, v1::EpisodeEventKind kind,
                                 int step, const std::string& detail) {
   v1::EpisodeEvent ev;
   ev.set_episode_id(episode_id);

@@ -16,7 +16,7 @@ class EventLog {
  public:
   explicit EventLog(size_t max_events) : max_events_(max_events) {}
 
-  static v1::EpisodeEvent Make(const std::string& episode_id, const std::string& robot_id, const std::string& kind,
+  static v1::EpisodeEvent Make(const std::string& episode_id, const std::string& robot_id, v1::EpisodeEventKind kind,
                                int step, const std::string& detail);
   // Numbers and time-stamps `event`, keeps it; returns its sequence.
   int64_t Emit(v1::EpisodeEvent event);

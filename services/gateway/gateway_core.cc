@@ -186,7 +186,7 @@ void GatewayCore::ApplyUpdateLocked(RobotSession* r, const std::string& session_
     return;
   }
   if (auto e = state_.FindEpisodeLocked(c->result.episode_id())) {
-    v1::EpisodeEvent ev = state_.EventFor(*e, "command_update", c->result.step(), u.reason());
+    v1::EpisodeEvent ev = state_.EventFor(*e, v1::EPISODE_EVENT_COMMAND_UPDATE, c->result.step(), u.reason());
     ev.set_skill(c->result.skill());
     ev.set_command_id(c->result.command_id());
     ev.set_command_state(c->result.state());
@@ -337,7 +337,7 @@ int GatewayCore::EStop(const std::string& robot_id, const std::string& reason_in
         }
       }
       r->at_observation_pose = false;  // the arm stops where it is
-      if (auto e = state_.FindEpisodeLocked(r->episode_id)) state_.EmitLocked(state_.EventFor(*e, "estop", -1, reason));
+      if (auto e = state_.FindEpisodeLocked(r->episode_id)) state_.EmitLocked(state_.EventFor(*e, v1::EPISODE_EVENT_ESTOP, -1, reason));
     }
     state_.Log(LogFields({{"event", "estop"}, {"robot_id", robot_id.empty() ? "*" : robot_id}, {"reason", reason},
                           {"canceled", canceled}}));
@@ -409,7 +409,7 @@ absl::Status GatewayCore::Watch(const v1::WatchEpisodeRequest& req,
     }
     for (const auto& ev : batch) {
       if (!on_event(ev)) return absl::OkStatus();
-      if (!filter.empty() && ev.kind() == "ended") return absl::OkStatus();
+      if (!filter.empty() && ev.kind() == v1::EPISODE_EVENT_ENDED) return absl::OkStatus();
     }
     if (episode_done) return absl::OkStatus();  // its "ended" event was already delivered or evicted
     if (client_gone && client_gone()) return absl::OkStatus();
@@ -451,7 +451,7 @@ absl::StatusOr<std::shared_ptr<Episode>> GatewayCore::RunningLocked(const std::s
 }
 
 void GatewayCore::VerdictLocked(Episode* e, const std::string& skill, bool overridden, const std::string& note,
-                                const std::string& kind, const std::string& detail) {
+                                v1::EpisodeEventKind kind, const std::string& detail) {
   e->verdict_skill = skill;
   e->verdict_overridden = overridden;
   e->verdict_note = note;
@@ -469,7 +469,7 @@ absl::StatusOr<v1::StepOutcome> GatewayCore::Step(const std::string& id, const s
   std::shared_ptr<Episode> e = *running;
   const int before = e->report.steps_size();
   if (e->open_for_verdict()) {
-    VerdictLocked(e.get(), e->pending_skill, false, "", "approved", "approved by Step");
+    VerdictLocked(e.get(), e->pending_skill, false, "", v1::EPISODE_EVENT_APPROVED, "approved by Step");
   } else if (e->paused) {
     ++e->step_tokens;
   } else {
@@ -499,7 +499,7 @@ absl::StatusOr<v1::ApproveResponse> GatewayCore::Approve(const v1::ApproveReques
   if (!req.decision_id().empty() && req.decision_id() != e->pending_decision)
     return absl::FailedPreconditionError(absl::StrCat("the pending decision is ", e->pending_decision, ", not ",
                                                       req.decision_id(), "; nothing approved"));
-  VerdictLocked(e, e->pending_skill, false, "", "approved",
+  VerdictLocked(e, e->pending_skill, false, "", v1::EPISODE_EVENT_APPROVED,
                 absl::StrCat("approved by ", req.operator_id().empty() ? "operator" : req.operator_id()));
   v1::ApproveResponse out;
   out.set_decision_id(e->pending_decision);
@@ -548,7 +548,7 @@ absl::StatusOr<v1::OverrideResponse> GatewayCore::Override(const v1::OverrideReq
                                                       "be executed: ", e->report.end_reason()));
   VerdictLocked(e.get(), req.skill(), true,
                 absl::StrCat("override ", stored->override_id(), req.reason().empty() ? "" : ": ", req.reason()),
-                "override",
+                v1::EPISODE_EVENT_OVERRIDE,
                 absl::StrCat("'", e->pending_skill, "' replaced by '", req.skill(), "'",
                              req.operator_id().empty() ? "" : " by ", req.operator_id()));
   v1::OverrideResponse out;
@@ -563,7 +563,7 @@ absl::Status GatewayCore::Pause(const std::string& id) {
   Episode* e = running->get();
   if (!e->paused) {
     e->paused = true;
-    state_.EmitLocked(state_.EventFor(*e, "paused", -1, "pauses after the current command"));
+    state_.EmitLocked(state_.EventFor(*e, v1::EPISODE_EVENT_PAUSED, -1, "pauses after the current command"));
   }
   return absl::OkStatus();
 }
@@ -576,7 +576,7 @@ absl::Status GatewayCore::Resume(const std::string& id) {
   if (e->paused) {
     e->paused = false;
     e->step_tokens = 0;
-    state_.EmitLocked(state_.EventFor(*e, "resumed", -1, ""));
+    state_.EmitLocked(state_.EventFor(*e, v1::EPISODE_EVENT_RESUMED, -1, ""));
   }
   return absl::OkStatus();
 }
@@ -587,7 +587,7 @@ absl::Status GatewayCore::AbortEpisode(const std::string& id, const std::string&
   if (!running.ok()) return running.status();
   Episode* e = running->get();
   e->abort_reason = reason.empty() ? "by operator" : reason;
-  state_.EmitLocked(state_.EventFor(*e, "aborting", -1, e->abort_reason));
+  state_.EmitLocked(state_.EventFor(*e, v1::EPISODE_EVENT_ABORTING, -1, e->abort_reason));
   return absl::OkStatus();
 }
 

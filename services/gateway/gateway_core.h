@@ -123,7 +123,7 @@ class GatewayCore {
   absl::StatusOr<std::shared_ptr<Episode>> RunningLocked(const std::string& episode_id) const;
   // Gives the pending supervised decision its verdict and emits the event. mu held.
   void VerdictLocked(Episode* e, const std::string& skill, bool overridden, const std::string& note,
-                     const std::string& kind, const std::string& detail);
+                     v1::EpisodeEventKind kind, const std::string& detail);
   // Writes `latch` to GatewayOptions::estop_state_path durably (OK when no path). mu held.
   absl::Status PersistLatchLocked(const EStopLatch& latch);
 

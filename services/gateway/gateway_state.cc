@@ -25,7 +25,7 @@ void GatewayState::EmitLocked(v1::EpisodeEvent ev) {
   cv.notify_all();
 }
 
-v1::EpisodeEvent GatewayState::EventFor(const Episode& e, const std::string& kind, int step,
+v1::EpisodeEvent GatewayState::EventFor(const Episode& e, v1::EpisodeEventKind kind, int step,
                                         const std::string& detail) const {
   return EventLog::Make(e.id, e.robot_id, kind, step, detail);
 }
@@ -48,7 +48,7 @@ void GatewayState::FinalizeLocked(CommandRecord* c, v1::CommandState state, cons
                  {"episode_id", c->result.episode_id()},
                  {"step", c->result.step()}}));
   if (auto e = FindEpisodeLocked(c->result.episode_id())) {
-    v1::EpisodeEvent ev = EventFor(*e, "command_update", c->result.step(), reason);
+    v1::EpisodeEvent ev = EventFor(*e, v1::EPISODE_EVENT_COMMAND_UPDATE, c->result.step(), reason);
     ev.set_skill(c->result.skill());
     ev.set_command_id(c->result.command_id());
     ev.set_command_state(state);

@@ -80,7 +80,7 @@ class GatewayState {
 
   // ---- need mu held ----
   void EmitLocked(v1::EpisodeEvent event);
-  v1::EpisodeEvent EventFor(const Episode& e, const std::string& kind, int step, const std::string& detail) const;
+  v1::EpisodeEvent EventFor(const Episode& e, v1::EpisodeEventKind kind, int step, const std::string& detail) const;
   // Ends `c` once (later calls change nothing): frees its robot, logs, emits the event.
   void FinalizeLocked(CommandRecord* c, v1::CommandState state, const std::string& reason);
   // Sends EStopCommand ahead of anything queued, with a fresh id the controller acknowledges

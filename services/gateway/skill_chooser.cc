@@ -30,7 +30,7 @@ class EvaluationChooser : public SkillChooser {
     if (correct && e_->report.correct_prefix() == step) e_->report.set_correct_prefix(step + 1);
     if (!correct) {
       e_->report.set_mistakes(e_->report.mistakes() + 1);
-      v1::EpisodeEvent ev = state_->EventFor(*e_, "mismatch", step,
+      v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_MISMATCH, step,
                                              absl::StrCat("predicted '", out->predicted_skill(), "', expected '",
                                                           expected, "'; recorded, executing the expected skill"));
       ev.set_skill(expected);
@@ -71,7 +71,7 @@ class SupervisedChooser : public SkillChooser {
     e_->verdict_skill.reset();
     e_->verdict_overridden = false;
     e_->phase = RunnerPhase::kAwaitingVerdict;
-    v1::EpisodeEvent ev = state_->EventFor(*e_, "awaiting_approval", out.step(),
+    v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_AWAITING_APPROVAL, out.step(),
                                            absl::StrCat("predicted '", out.predicted_skill(),
                                                         "'; Approve, Override or Step"));
     ev.set_skill(out.predicted_skill());

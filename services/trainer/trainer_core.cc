@@ -59,11 +59,12 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   if (req.has_max_depth() && req.max_depth() < 1)
     return absl::InvalidArgumentError(absl::StrCat(
         "max_depth must be >= 1, got ", req.max_depth(), " (leave it unset for the task's default)"));
-  if (req.encoder().empty()) req.set_encoder("classic");
-  if (req.encoder() != "classic" && req.encoder() != "onnx")
-    return absl::InvalidArgumentError(absl::StrCat("unknown encoder '", req.encoder(), "' (classic or onnx)"));
-  if (req.encoder() == "onnx" && req.onnx_model_path().empty())
-    return absl::InvalidArgumentError("encoder onnx needs onnx_model_path");
+  if (req.encoder() == v1::ENCODER_KIND_UNSPECIFIED) req.set_encoder(v1::ENCODER_KIND_CLASSIC);
+  if (!v1::EncoderKind_IsValid(req.encoder()))
+    return absl::InvalidArgumentError(
+        absl::StrCat("unknown encoder ", req.encoder(), " (ENCODER_KIND_CLASSIC or ENCODER_KIND_ONNX)"));
+  if (req.encoder() == v1::ENCODER_KIND_ONNX && req.onnx_model_path().empty())
+    return absl::InvalidArgumentError("encoder ENCODER_KIND_ONNX needs onnx_model_path");
   if (req.steps() < 0) return absl::InvalidArgumentError("steps must be >= 0");
   if (!(req.weight_decay() >= 0) || !std::isfinite(req.weight_decay()))
     return absl::InvalidArgumentError(absl::StrCat("weight_decay must be a finite number >= 0, got ", req.weight_decay()));
@@ -76,7 +77,7 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   auto job = std::make_shared<Job>();
   job->state.set_job_id(util::NewUuid());
   job->state.set_state(v1::JOB_STATE_QUEUED);
-  job->state.set_stage("queued");
+  job->state.set_stage(v1::TRAINING_STAGE_QUEUED);
   *job->state.mutable_request() = req;
   v1::TrainingJob started;  // copied under the lock: the worker may already be updating it
   {
@@ -126,7 +127,7 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Cancel(const std::string& id) {
   j->cancel = true;
   if (j->state.state() == v1::JOB_STATE_QUEUED) {
     j->state.set_state(v1::JOB_STATE_CANCELED);
-    j->state.set_stage("canceled");
+    j->state.set_stage(v1::TRAINING_STAGE_FINISHED);
     ++j->version;
     queue_.erase(std::remove(queue_.begin(), queue_.end(), j), queue_.end());
     cv_.notify_all();
@@ -184,19 +185,19 @@ void TrainerEngine::Worker() {
     }
     Update(job.get(), [](v1::TrainingJob* s) {
       s->set_state(v1::JOB_STATE_RUNNING);
-      s->set_stage("loading");
+      s->set_stage(v1::TRAINING_STAGE_LOADING);
     });
     const absl::Status st = Run(job.get());
     Update(job.get(), [&](v1::TrainingJob* s) {
       if (st.ok()) {
         s->set_state(v1::JOB_STATE_SUCCEEDED);
-        s->set_stage("done");
+        s->set_stage(v1::TRAINING_STAGE_FINISHED);
       } else if (st.code() == absl::StatusCode::kCancelled || job->cancel) {
         s->set_state(v1::JOB_STATE_CANCELED);
-        s->set_stage("canceled");
+        s->set_stage(v1::TRAINING_STAGE_FINISHED);
       } else {
         s->set_state(v1::JOB_STATE_FAILED);
-        s->set_stage("failed");
+        s->set_stage(v1::TRAINING_STAGE_FINISHED);
         s->set_error(std::string(st.message()));
       }
       s->set_eta_s(0);
@@ -219,10 +220,10 @@ absl::StatusOr<v1::StartTrainingRequest> TrainerEngine::ResolveTaskDefaults(v1::
   return req;
 }
 
-void TrainerEngine::StartStage(Job* job, const std::string& name, int64_t total) {
+void TrainerEngine::StartStage(Job* job, v1::TrainingStage stage, int64_t total) {
   job->stage_start = Now();
   Update(job, [&](v1::TrainingJob* s) {
-    s->set_stage(name);
+    s->set_stage(stage);
     s->set_step(0);
     s->set_total_steps(total);
   });
@@ -250,7 +251,7 @@ absl::StatusOr<std::vector<TrainerEngine::LoadedEpisode>> TrainerEngine::LoadEpi
     Job* job, const v1::StartTrainingRequest& req, const std::vector<std::string>& names,
     pipeline::FrameLabels* labels) {
   ASSIGN_OR_RETURN(const std::vector<v1::Episode> episodes, EpisodesToTrainOn(req));
-  StartStage(job, "loading", static_cast<int64_t>(episodes.size()));
+  StartStage(job, v1::TRAINING_STAGE_LOADING, static_cast<int64_t>(episodes.size()));
   std::vector<LoadedEpisode> loaded;
   for (size_t i = 0; i < episodes.size(); ++i) {
     if (job->cancel) return absl::CancelledError("training job canceled");
@@ -269,7 +270,7 @@ absl::StatusOr<pipeline::FrameFeatures> TrainerEngine::EncodeFrames(Job* job, co
                                                                     const std::vector<LoadedEpisode>& loaded) {
   int64_t total_frames = 0;
   for (const auto& le : loaded) total_frames += static_cast<int64_t>(le.frames.size());
-  StartStage(job, "encoding", total_frames);
+  StartStage(job, v1::TRAINING_STAGE_ENCODING, total_frames);
   pipeline::FrameFeatures features;
   int64_t cached = 0, encoded = 0, done = 0;
   for (const auto& le : loaded) {
@@ -314,9 +315,12 @@ absl::StatusOr<pipeline::FrameFeatures> TrainerEngine::EncodeFrames(Job* job, co
 
 namespace {
 
+// The encoder factory's kind name ("classic", "onnx") of a validated request's encoder.
+std::string EncoderKindName(v1::EncoderKind kind) { return kind == v1::ENCODER_KIND_ONNX ? "onnx" : "classic"; }
+
 absl::StatusOr<encoder::EncoderSpec> EncoderSpecOf(const v1::StartTrainingRequest& req) {
   encoder::EncoderSpec spec;
-  spec.kind = req.encoder();
+  spec.kind = EncoderKindName(req.encoder());
   spec.model_path = req.onnx_model_path();
   spec.output_layer = req.onnx_output_layer();
   if (!req.onnx_pooling().empty()) {
@@ -329,7 +333,7 @@ pipeline::TrainOptions TrainOptionsOf(const v1::StartTrainingRequest& req) {
   pipeline::TrainOptions opt;
   opt.lambda = req.skill_loss_weight();
   opt.steps = req.steps();
-  opt.weight_decay = req.has_weight_decay() ? req.weight_decay() : pipeline::DefaultWeightDecay(req.encoder());
+  opt.weight_decay = req.has_weight_decay() ? req.weight_decay() : pipeline::DefaultWeightDecay(EncoderKindName(req.encoder()));
   opt.label_smoothing = req.label_smoothing();
   opt.history = req.history();
   opt.tree.max_depth = req.max_depth();
@@ -368,7 +372,7 @@ absl::Status TrainerEngine::Run(Job* job) {
   }
 
   // Concept layer + tree.
-  StartStage(job, "concept_layer", req.steps());
+  StartStage(job, v1::TRAINING_STAGE_CONCEPT_LAYER, req.steps());
   pipeline::TrainOptions opt = TrainOptionsOf(req);
   opt.cancel = &job->cancel;
   opt.on_progress = [&](const pipeline::TrainStage& ts) {
@@ -380,7 +384,7 @@ absl::Status TrainerEngine::Run(Job* job) {
         s->set_eta_s(ts.step > 0 ? el / ts.step * (ts.total_steps - ts.step) : 0);
       });
     } else if (ts.stage == "tree" && ts.step == 0) {
-      StartStage(job, "tree", 1);
+      StartStage(job, v1::TRAINING_STAGE_TREE, 1);
     }
   };
   ASSIGN_OR_RETURN(v1::ModelFile mf,
@@ -389,7 +393,7 @@ absl::Status TrainerEngine::Run(Job* job) {
   if (job->cancel) return absl::CancelledError("training job canceled");
 
   // Validation on the held-out episodes' decision frames.
-  StartStage(job, "validating", static_cast<int64_t>(val.size()));
+  StartStage(job, v1::TRAINING_STAGE_VALIDATING, static_cast<int64_t>(val.size()));
   std::map<std::string, double> metrics;
   if (!val.empty()) {
     ASSIGN_OR_RETURN(const pipeline::ConceptTreePolicy pol, pipeline::ConceptTreePolicy::Load(mf));
@@ -406,7 +410,7 @@ absl::Status TrainerEngine::Run(Job* job) {
 
 absl::Status TrainerEngine::Register(Job* job, const v1::StartTrainingRequest& req, const v1::ModelFile& mf,
                                      const std::map<std::string, double>& metrics) {
-  StartStage(job, "registering", 1);
+  StartStage(job, v1::TRAINING_STAGE_REGISTERING, 1);
   v1::PutModelRequest pm;
   pm.mutable_info()->set_task(req.task());
   pm.mutable_info()->set_job_id(job->state.job_id());

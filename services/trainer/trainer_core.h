@@ -80,7 +80,7 @@ class TrainerEngine {
   // One job from its request to a registered model: load, encode (with the store's feature
   // cache), assemble, train, score the validation episodes, register.
   absl::Status Run(Job* job);
-  void StartStage(Job* job, const std::string& name, int64_t total);
+  void StartStage(Job* job, v1::TrainingStage stage, int64_t total);
   // The request's episodes, or the task's training split.
   absl::StatusOr<std::vector<v1::Episode>> EpisodesToTrainOn(const v1::StartTrainingRequest& req) const;
   absl::StatusOr<std::vector<LoadedEpisode>> LoadEpisodes(Job* job, const v1::StartTrainingRequest& req,

@@ -103,7 +103,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
     v1::EpisodeEvent ev;
     while (reader->Read(&ev)) {
       if (ev.episode_id() != "supervised-1") continue;
-      if (ev.kind() == "awaiting_approval" && ev.step() == 0) {
+      if (ev.kind() == v1::EPISODE_EVENT_AWAITING_APPROVAL && ev.step() == 0) {
         v1::ApproveRequest ap;
         ap.set_episode_id("supervised-1");
         ap.set_decision_id(ev.decision_id());
@@ -113,7 +113,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
         SetDeadline(&c, 5000);
         const grpc::Status st = gateway_->Approve(&c, ap, &resp);
         if (!st.ok()) operator_errors.push_back(st.error_message());
-      } else if (ev.kind() == "awaiting_approval" && ev.step() == 1) {
+      } else if (ev.kind() == v1::EPISODE_EVENT_AWAITING_APPROVAL && ev.step() == 1) {
         v1::OverrideRequest ov;
         ov.set_episode_id("supervised-1");
         ov.set_decision_id(ev.decision_id());
@@ -126,7 +126,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
         const grpc::Status st = gateway_->Override(&c, ov, &resp);
         if (!st.ok()) operator_errors.push_back(st.error_message());
         override_id = resp.override_id();
-      } else if (ev.kind() == "ended") {
+      } else if (ev.kind() == v1::EPISODE_EVENT_ENDED) {
         break;
       }
     }
@@ -173,7 +173,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
     v1::EpisodeEvent ev;
     while (reader->Read(&ev)) {
       if (ev.episode_id() != "supervised-cli") continue;
-      if (ev.kind() == "awaiting_approval") {
+      if (ev.kind() == v1::EPISODE_EVENT_AWAITING_APPROVAL) {
         auto [code, out] =
             ev.step() == 0
                 ? Ctree({"episode", "approve", "supervised-cli", "--gateway", gw, "--decision", ev.decision_id(),
@@ -182,7 +182,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
                          "from the shell", "--operator", "carol"});
         codes.push_back(code);
         outputs.push_back(out);
-      } else if (ev.kind() == "ended") {
+      } else if (ev.kind() == v1::EPISODE_EVENT_ENDED) {
         break;
       }
     }

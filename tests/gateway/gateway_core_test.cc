@@ -343,16 +343,16 @@ TEST(GatewayCore, WatchReplaysAnEpisodeAndEnds) {
   ASSERT_TRUE(report.ok());
   v1::WatchEpisodeRequest wr;
   wr.set_episode_id("w-1");
-  std::vector<std::string> kinds;
+  std::vector<v1::EpisodeEventKind> kinds;
   ASSERT_TRUE(core.Watch(wr, [&](const v1::EpisodeEvent& e) {
                     kinds.push_back(e.kind());
                     return true;
                   }, nullptr).ok());
   ASSERT_FALSE(kinds.empty());
-  EXPECT_EQ(kinds.front(), "started");
-  EXPECT_EQ(kinds.back(), "ended");
-  EXPECT_EQ(std::count(kinds.begin(), kinds.end(), "decision"), 3);
-  EXPECT_EQ(std::count(kinds.begin(), kinds.end(), "command"), 3);
+  EXPECT_EQ(kinds.front(), v1::EPISODE_EVENT_STARTED);
+  EXPECT_EQ(kinds.back(), v1::EPISODE_EVENT_ENDED);
+  EXPECT_EQ(std::count(kinds.begin(), kinds.end(), v1::EPISODE_EVENT_DECISION), 3);
+  EXPECT_EQ(std::count(kinds.begin(), kinds.end(), v1::EPISODE_EVENT_COMMAND), 3);
   EXPECT_EQ(core.Watch([] { v1::WatchEpisodeRequest r; r.set_episode_id("x"); return r; }(),
                        [](const v1::EpisodeEvent&) { return true; }, nullptr)
                 .code(),

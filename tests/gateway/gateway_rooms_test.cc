@@ -224,7 +224,7 @@ TEST(CommandLedger, EvictsOldResultsButNeverOneInFlight) {
 
 TEST(EventLog, NumbersFiltersAndForgetsTheOldest) {
   EventLog log(3);
-  for (int i = 0; i < 4; ++i) log.Emit(EventLog::Make(i % 2 ? "b" : "a", "r1", "k", i, ""));
+  for (int i = 0; i < 4; ++i) log.Emit(EventLog::Make(i % 2 ? "b" : "a", "r1", v1::EPISODE_EVENT_DECISION, i, ""));
   EXPECT_EQ(log.last_sequence(), 4);
   int64_t cursor = 0;
   const auto all = log.After(&cursor, "");

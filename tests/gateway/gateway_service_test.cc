@@ -313,7 +313,7 @@ TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
   SetDeadline(&ctx, 5000);
   auto reader = stub_->WatchEpisode(&ctx, wr);
   v1::EpisodeEvent ev;
-  std::vector<std::string> kinds;
+  std::vector<v1::EpisodeEventKind> kinds;
   int64_t last_seq = 0;
   while (reader->Read(&ev)) {
     kinds.push_back(ev.kind());
@@ -322,8 +322,8 @@ TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
   }
   EXPECT_TRUE(reader->Finish().ok());
   ASSERT_FALSE(kinds.empty());
-  EXPECT_EQ(kinds.front(), "started");
-  EXPECT_EQ(kinds.back(), "ended");
+  EXPECT_EQ(kinds.front(), v1::EPISODE_EVENT_STARTED);
+  EXPECT_EQ(kinds.back(), v1::EPISODE_EVENT_ENDED);
   {
     v1::GetEpisodeReportRequest gr;
     gr.set_episode_id(report.episode_id());

@@ -123,13 +123,14 @@ TEST_F(StackIntegration, WholePath) {
   std::vector<v1::TrainingJob> updates;
   const v1::TrainingJob done = WatchToEnd(trainer.get(), job.job_id(), &updates);
   ASSERT_EQ(done.state(), v1::JOB_STATE_SUCCEEDED) << done.error();
-  std::set<std::string> stages;
+  std::set<v1::TrainingStage> stages;
   int loss_updates = 0;
   for (const auto& u : updates) {
     stages.insert(u.stage());
-    loss_updates += u.stage() == "concept_layer" && u.loss() > 0;
+    loss_updates += u.stage() == v1::TRAINING_STAGE_CONCEPT_LAYER && u.loss() > 0;
   }
-  EXPECT_TRUE(stages.count("encoding") && stages.count("concept_layer") && stages.count("tree"));
+  EXPECT_TRUE(stages.count(v1::TRAINING_STAGE_ENCODING) && stages.count(v1::TRAINING_STAGE_CONCEPT_LAYER) &&
+              stages.count(v1::TRAINING_STAGE_TREE));
   EXPECT_GT(loss_updates, 5) << "progress streamed during the concept-layer stage";
   EXPECT_EQ(done.encoded_features(), total_frames);
   EXPECT_EQ(done.cached_features(), 0);
@@ -233,7 +234,7 @@ TEST_F(StackIntegration, WholePath) {
     EXPECT_NE(iv.new_path().steps(0).branch(), root.branch()) << "the edited root predicate flips";
     v1::AuditRequest ar;
     ar.set_episode_id(episode_id);
-    ar.set_intervened(1);
+    ar.set_intervened(v1::INTERVENTION_FILTER_INTERVENED);
     grpc::ClientContext c2;
     SetDeadline(&c2, 10000);
     auto reader = store->Audit(&c2, ar);

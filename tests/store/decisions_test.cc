@@ -196,8 +196,8 @@ TEST_P(StoreTest, AuditFiltersEachField) {
   EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_fridge"); }), ElementsAre("d6"));
   EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_hand"); }), ElementsAre("d2"));
   EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("door_open"); }), ElementsAre("d1", "d3", "d4", "d5", "d6"));
-  EXPECT_THAT(ids([](auto& q) { q.set_intervened(1); }), ElementsAre("d3"));
-  EXPECT_THAT(ids([](auto& q) { q.set_intervened(2); }), ElementsAre("d1", "d2", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.set_intervened(v1::INTERVENTION_FILTER_INTERVENED); }), ElementsAre("d3"));
+  EXPECT_THAT(ids([](auto& q) { q.set_intervened(v1::INTERVENTION_FILTER_NOT_INTERVENED); }), ElementsAre("d1", "d2", "d4", "d5", "d6"));
   EXPECT_THAT(ids([](auto& q) {
                 q.set_predicted_skill("open(fridge)");
                 q.set_mismatch_only(true);
@@ -208,7 +208,7 @@ TEST_P(StoreTest, AuditFiltersEachField) {
 
   // Audited decisions carry their full content.
   v1::AuditRequest q;
-  q.set_intervened(1);
+  q.set_intervened(v1::INTERVENTION_FILTER_INTERVENED);
   auto got = AuditAll(q);
   ASSERT_EQ(got.size(), 1u);
   v1::Decision want = ds[2];
@@ -216,10 +216,10 @@ TEST_P(StoreTest, AuditFiltersEachField) {
   EXPECT_TRUE(MessageDifferencer::Equals(got[0], want)) << got[0].DebugString();
 
   v1::AuditRequest bad;
-  bad.set_intervened(3);
+  bad.set_intervened(static_cast<v1::InterventionFilter>(3));
   auto noop = [](const v1::AuditPage&) { return absl::OkStatus(); };
   EXPECT_THAT(store_->Audit(bad, noop).message(), HasSubstr("audit.intervened"));
-  bad.set_intervened(0);
+  bad.set_intervened(v1::INTERVENTION_FILTER_ANY);
   bad.set_page_size(-1);
   EXPECT_EQ(store_->Audit(bad, noop).code(), absl::StatusCode::kInvalidArgument);
   bad.set_page_size(0);

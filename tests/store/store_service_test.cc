@@ -241,7 +241,7 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   EXPECT_THAT(ids, ElementsAre("d3", "d4", "d5", "d6"));
   EXPECT_THAT(sizes, ElementsAre(2, 2));
 
-  q.set_intervened(7);
+  q.set_intervened(static_cast<v1::InterventionFilter>(7));
   auto bad_ctx = Ctx();
   auto bad = stub_->Audit(bad_ctx.get(), q);
   while (bad->Read(&page)) {

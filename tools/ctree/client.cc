@@ -1,5 +1,6 @@
 #include "tools/ctree/client.h"
 
+#include <cctype>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
@@ -9,6 +10,13 @@
 #include "services/common/server.h"
 
 namespace concepttree::cli {
+
+std::string EnumLabel(const std::string& name, const std::string& prefix) {
+  if (name.empty()) return "unknown";
+  std::string label = name.rfind(prefix, 0) == 0 ? name.substr(prefix.size()) : name;
+  for (char& c : label) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return label;
+}
 
 std::string StackAddresses::Of(const std::string& s) const {
   if (s == "ingest") return ingest;

@@ -34,6 +34,11 @@ absl::StatusOr<StackAddresses> LoadAddresses(const std::string& data_dir);
 // "SERVING", "NOT_SERVING", "UNREACHABLE", ...
 std::string CheckHealth(const std::string& address, int deadline_ms);
 
+// How ctree prints a proto enum value: its name without `prefix`, in lower case
+// (EnumLabel(v1::TrainingStage_Name(s), "TRAINING_STAGE_") == "concept_layer"); "unknown"
+// for a number this build does not know.
+std::string EnumLabel(const std::string& name, const std::string& prefix);
+
 // Deadline for client calls (--deadline-ms, default 30000).
 int ClientDeadline(Args& a);
 

@@ -185,7 +185,7 @@ void ProgressBar(const v1::TrainingJob& j) {
   const int filled = static_cast<int>(frac * width + 0.5);
   std::string bar(filled, '#');
   bar.append(width - filled, '.');
-  std::fprintf(stderr, "\r%-13s [%s] %5.1f%%  loss %.4f  eta %4.0fs ", j.stage().c_str(), bar.c_str(), frac * 100,
+  std::fprintf(stderr, "\r%-13s [%s] %5.1f%%  loss %.4f  eta %4.0fs ", EnumLabel(v1::TrainingStage_Name(j.stage()), "TRAINING_STAGE_").c_str(), bar.c_str(), frac * 100,
                j.loss(), j.eta_s());
   std::fflush(stderr);
 }
@@ -219,7 +219,10 @@ absl::Status Train(Args& a) {
   }
   ASSIGN_OR_RETURN(int seed, a.Int("seed", 0));
   req.set_seed(static_cast<uint32_t>(seed));
-  req.set_encoder(a.Get("encoder", "classic"));
+  const std::string encoder = a.Get("encoder", "classic");
+  if (encoder != "classic" && encoder != "onnx")
+    return absl::InvalidArgumentError(absl::StrCat("--encoder: '", encoder, "' is not classic or onnx"));
+  req.set_encoder(encoder == "onnx" ? v1::ENCODER_KIND_ONNX : v1::ENCODER_KIND_CLASSIC);
   req.set_onnx_model_path(a.Get("onnx-model", ""));
   req.set_onnx_output_layer(a.Get("onnx-output-layer", ""));
   req.set_onnx_pooling(a.Get("onnx-pooling", ""));
@@ -243,7 +246,7 @@ absl::Status Train(Args& a) {
                    }));
   std::fprintf(stderr, "job %s started\n", job.job_id().c_str());
   FILE* info = no_wait ? stderr : stdout;  // --no-wait prints only the job id on stdout
-  if (req.encoder() == "onnx") {
+  if (req.encoder() == v1::ENCODER_KIND_ONNX) {
     std::fprintf(info, "encoder: pretrained ONNX model %s (%s)\n", req.onnx_model_path().c_str(),
                 req.onnx_output_layer().empty() ? "last 4-D feature map, pyramid-pooled" : req.onnx_output_layer().c_str());
   } else {
@@ -349,8 +352,8 @@ absl::Status Audit(Args& a) {
   req.set_mismatch_only(a.Bool("mismatch"));
   req.set_concept_on_path(a.Get("concept", ""));
   const std::string iv = a.Get("intervened", "");
-  if (iv == "yes") req.set_intervened(1);
-  else if (iv == "no") req.set_intervened(2);
+  if (iv == "yes") req.set_intervened(v1::INTERVENTION_FILTER_INTERVENED);
+  else if (iv == "no") req.set_intervened(v1::INTERVENTION_FILTER_NOT_INTERVENED);
   else if (!iv.empty()) return absl::InvalidArgumentError("--intervened takes yes or no");
   ASSIGN_OR_RETURN(int since, a.Int("since", 0));
   ASSIGN_OR_RETURN(int until, a.Int("until", 0));

@@ -286,7 +286,7 @@ absl::Status Watch(Args& a) {
   auto reader = stub->WatchEpisode(&ctx, req);
   return services::ReadStream<v1::EpisodeEvent>("gateway.WatchEpisode", &ctx, reader.get(), [](const v1::EpisodeEvent& e) {
     std::printf("#%lld %s step %d %-17s %s%s%s\n", static_cast<long long>(e.event_sequence()), e.episode_id().c_str(),
-                e.step(), e.kind().c_str(), e.skill().c_str(), e.detail().empty() ? "" : "  ", e.detail().c_str());
+                e.step(), EnumLabel(v1::EpisodeEventKind_Name(e.kind()), "EPISODE_EVENT_").c_str(), e.skill().c_str(), e.detail().empty() ? "" : "  ", e.detail().c_str());
     std::fflush(stdout);
     return true;
   });

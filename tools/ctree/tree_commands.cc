@@ -70,8 +70,8 @@ absl::Status Fit(Args& a) {
   }
   auto* tr = mf.mutable_training();
   tr->set_max_depth(opt.max_depth);
-  tr->set_criterion(tree::CriterionName(opt.criterion));
-  tr->set_class_weight(tree::ClassWeightName(opt.class_weight));
+  tr->set_criterion(model::CriterionToProto(opt.criterion));
+  tr->set_class_weight(model::ClassWeightToProto(opt.class_weight));
   tr->set_seed(opt.random_state);
   tr->set_num_tree_rows(ts.num_rows());
   tr->set_created_unix_s(std::time(nullptr));
