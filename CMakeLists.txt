@@ -75,7 +75,12 @@ find_package(Threads REQUIRED)
 set(CT_REFERENCE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python interpreter with python3-sklearn")
 set(CT_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "Optional shared assets (pretrained test models)")
 
-include_directories(${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+# Include paths are a usage requirement, not a global setting: the bottom libraries (ct_util,
+# the protos, ct_image, ct_concept, ...) link ct_source_tree, so a target sees
+# "common/...", "services/..." and the generated "concepttree/v1/*.pb.h" only through the
+# libraries it links.
+add_library(ct_source_tree INTERFACE)
+target_include_directories(ct_source_tree INTERFACE ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 
 enable_testing()
 if(CT_BUILD_TESTS)
@@ -108,20 +113,27 @@ function(ct_add_test)
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
-# Every sub-folder with a CMakeLists.txt joins the build (so rooms can grow independently).
+# ct_add_rooms(room ...): the named sub-folders of the current folder, in the order given — a
+# room comes after the rooms whose targets it tests for with if(TARGET ...). A folder with a
+# CMakeLists.txt that the list leaves out is an error, so a new room is not silently skipped.
 # CT_SKIP_DIRS: folder names to leave out (for building one room while another is torn up).
 set(CT_SKIP_DIRS "" CACHE STRING "Sub-folder names to leave out of the build")
-function(ct_add_children dir)
-  file(GLOB children LIST_DIRECTORIES true ${dir}/*)
-  list(SORT children)
+function(ct_add_rooms)
+  file(GLOB children LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
   foreach(child ${children})
     get_filename_component(child_name ${child} NAME)
-    if(child_name IN_LIST CT_SKIP_DIRS)
+    if(IS_DIRECTORY ${child} AND EXISTS ${child}/CMakeLists.txt AND NOT child_name IN_LIST ARGN)
+      message(FATAL_ERROR "${child} has a CMakeLists.txt but is not in ct_add_rooms() of ${CMAKE_CURRENT_LIST_FILE}")
+    endif()
+  endforeach()
+  foreach(room ${ARGN})
+    if(room IN_LIST CT_SKIP_DIRS)
       continue()
     endif()
-    if(IS_DIRECTORY ${child} AND EXISTS ${child}/CMakeLists.txt)
-      add_subdirectory(${child})
+    if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/CMakeLists.txt)
+      message(FATAL_ERROR "ct_add_rooms: ${CMAKE_CURRENT_SOURCE_DIR}/${room} has no CMakeLists.txt")
     endif()
+    add_subdirectory(${room})
   endforeach()
 endfunction()
 

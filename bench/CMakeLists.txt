@@ -1,6 +1,5 @@
 # Benchmarks (Google Benchmark). scripts/test.sh builds them; README "Benchmarks" runs them
 # (tree_bench beside sklearn on the same data).
-ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
 add_executable(tree_bench tree_bench.cc)
 target_link_libraries(tree_bench PRIVATE ct_tree benchmark::benchmark)
 add_executable(concept_layer_bench concept_layer_bench.cc)

@@ -1,1 +1,2 @@
-ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
+# The method library, bottom up: each room after the rooms it needs.
+ct_add_rooms(util image tree concept linear metrics model encoder pipeline sim store experiment)

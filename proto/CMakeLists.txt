@@ -1,10 +1,9 @@
 # Model-file protos (protobuf only, no gRPC): the method library may depend on these.
 add_library(ct_model_proto concepttree/v1/model.proto)
-target_link_libraries(ct_model_proto PUBLIC protobuf::libprotobuf)
+target_link_libraries(ct_model_proto PUBLIC ct_source_tree protobuf::libprotobuf)
 protobuf_generate(TARGET ct_model_proto LANGUAGE cpp
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
-target_include_directories(ct_model_proto PUBLIC ${CMAKE_BINARY_DIR})
 
 # Messages of the RPC surface (protobuf only): usable by common/ code such as the store.
 set(CT_RPC_PROTOS
@@ -30,7 +29,7 @@ protobuf_generate(TARGET ct_grpc LANGUAGE grpc
 # The server reflection protocol for test clients only: gRPC's reflection library (which every
 # service links) defines the same messages, so the two never meet in one binary.
 add_library(ct_reflection_client grpc/reflection/v1alpha/reflection.proto)
-target_link_libraries(ct_reflection_client PUBLIC protobuf::libprotobuf gRPC::grpc++)
+target_link_libraries(ct_reflection_client PUBLIC ct_source_tree protobuf::libprotobuf gRPC::grpc++)
 protobuf_generate(TARGET ct_reflection_client LANGUAGE cpp
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
@@ -39,4 +38,3 @@ protobuf_generate(TARGET ct_reflection_client LANGUAGE grpc
   PLUGIN "protoc-gen-grpc=${CT_GRPC_CPP_PLUGIN}"
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR})
-target_include_directories(ct_reflection_client PUBLIC ${CMAKE_BINARY_DIR})

@@ -1,1 +1,2 @@
-ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
+# The services: the shared bootstrap first, each service's core (no gRPC) and handlers after.
+ct_add_rooms(common store concept policy ingest trainer gateway sim_controller)

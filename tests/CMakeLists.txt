@@ -1,1 +1,3 @@
-ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
+# Tests per library, in the library order; the service, CLI and demo tests start binaries.
+ct_add_rooms(util image tree concept linear metrics model encoder pipeline sim store experiment
+             policy ingest trainer gateway services cli demo fuzz)

@@ -1,1 +1,1 @@
-ct_add_children(${CMAKE_CURRENT_SOURCE_DIR})
+ct_add_rooms(ctree)

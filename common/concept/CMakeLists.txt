@@ -7,7 +7,7 @@ add_library(ct_concept
   held_out.cc
   trainer.cc)
 target_link_libraries(ct_concept
-  PUBLIC Eigen3::Eigen absl::status absl::statusor
+  PUBLIC ct_source_tree Eigen3::Eigen absl::status absl::statusor
   PRIVATE absl::strings)
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag("-mavx2 -mfma" CT_COMPILER_TARGETS_AVX2)

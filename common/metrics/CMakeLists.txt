@@ -3,5 +3,5 @@ add_library(ct_metrics
   episode_metrics.cc
   interpretability.cc)
 target_link_libraries(ct_metrics
-  PUBLIC absl::status absl::statusor
+  PUBLIC ct_source_tree absl::status absl::statusor
   PRIVATE absl::strings)

@@ -3,7 +3,7 @@
 # controller as processes (service).
 ct_add_test(NAME gateway_core_test SOURCES gateway_core_test.cc gateway_safety_test.cc LIBS ct_gateway_core LABELS "unit")
 ct_add_test(NAME gateway_service_test SOURCES gateway_service_test.cc
-  LIBS ct_gateway_core ct_controller_client LABELS "service")
+  LIBS ct_gateway_service ct_controller_client LABELS "service")
 ct_add_test(NAME sim_cell_test SOURCES sim_cell_test.cc LIBS ct_sim_cell LABELS "unit")
 if(TARGET ct_store AND TARGET ct_sim)
   ct_add_test(NAME gateway_closed_loop_test SOURCES gateway_closed_loop_test.cc
