@@ -15,6 +15,13 @@
 // decision frame of step k-1; the first step copies c_t), its prediction is recorded and the
 // expert skill is executed whatever it was. CR = longest correct prefix / T.
 //
+// Why the experiment trains concept layers here and not through pipeline::TrainConceptTree:
+// the protocol reuses one layer's outputs for several heads (the tree with and without
+// history, ConceptSLC, the ablations) and trains layers on other targets (similarity for
+// Label-free-CBM-style), on conditioned or augmented rows kept once per task. Both paths run
+// the same concept_layer::Train and the same tree learner (FitTreeOnConcepts' rows); the
+// method's defaults (pipeline::DefaultWeightDecay, the task's λ and depth) come from one place.
+//
 // Thread-safety: all functions are reentrant (pure over their arguments).
 #pragma once
 

@@ -143,13 +143,16 @@ absl::StatusOr<DecisionConceptsChoice> ChooseDecisionConcepts(
   return c;
 }
 
-absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
-                                               const std::vector<std::string>& names, const std::string& task,
-                                               const v1::EncoderInfo& encoder, const TrainOptions& options) {
-  if (episodes.empty()) return absl::InvalidArgumentError("no training episodes");
-  const int m = static_cast<int>(names.size());
-  if (m == 0) return absl::InvalidArgumentError("empty concept set");
-  // Skills in sorted order (the tree's class order), ids for the skill head.
+namespace {
+
+// The training frames of every episode stacked in (episode, window, frame) order.
+struct StackedRows {
+  Eigen::MatrixXd h, y;     // n x d features, n x M labels
+  std::vector<int> skills;  // n skill ids (the tree's sorted class order)
+  int num_skills = 0;
+};
+
+absl::StatusOr<StackedRows> StackEpisodes(const std::vector<EpisodeData>& episodes, int m) {
   std::map<std::string, int> skill_ids;
   int64_t n = 0;
   int d = -1;
@@ -174,68 +177,62 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   }
   int next = 0;
   for (auto& [s, id] : skill_ids) id = next++;
-
-  Eigen::MatrixXd h(n, d), y(n, m);
-  std::vector<int> skills;
-  skills.reserve(n);
+  StackedRows r;
+  r.num_skills = next;
+  r.h.resize(n, d);
+  r.y.resize(n, m);
+  r.skills.reserve(n);
   int64_t row = 0;
   for (const auto& ep : episodes)
     for (const auto& w : ep.windows) {
-      h.middleRows(row, w.features.rows()) = w.features;
-      y.middleRows(row, w.labels.rows()) = w.labels;
-      for (int64_t i = 0; i < w.features.rows(); ++i) skills.push_back(skill_ids[w.skill]);
+      r.h.middleRows(row, w.features.rows()) = w.features;
+      r.y.middleRows(row, w.labels.rows()) = w.labels;
+      r.skills.insert(r.skills.end(), w.features.rows(), skill_ids[w.skill]);
       row += w.features.rows();
     }
+  return r;
+}
 
+concept_layer::TrainOptions LayerOptions(const TrainOptions& options, int num_skills) {
   concept_layer::TrainOptions co;
   co.lambda = options.lambda;
   co.steps = options.steps;
   co.batch_size = options.batch_size;
   co.learning_rate = options.learning_rate;
   co.seed = options.seed;
-  co.num_skills = static_cast<int>(skill_ids.size());
+  co.num_skills = num_skills;
   co.cancel = options.cancel;
   co.weight_decay = options.weight_decay;
   co.label_smoothing = options.label_smoothing;
   if (options.on_progress) {
-    co.on_progress = [&](const concept_layer::TrainProgress& p) {
+    co.on_progress = [&options](const concept_layer::TrainProgress& p) {
       options.on_progress({"concept_layer", p.step, p.total_steps, p.loss});
     };
   }
-  std::optional<concept_layer::FeatureTransform> transform;
-  if (options.condition_inputs) {
-    if (options.on_progress) options.on_progress({"concept_layer", 0, options.steps, 0});
-    ASSIGN_OR_RETURN(transform, concept_layer::FitFeatureTransform(h, options.input));
-  }
-  auto train = [&](const Eigen::MatrixXd& h_rows, const Eigen::MatrixXd& y_rows, const std::vector<int>& s_rows,
-                   const concept_layer::TrainOptions& o) {
-    return transform ? concept_layer::TrainWithTransform(*transform, h_rows, y_rows, s_rows, o)
-                     : concept_layer::Train(h_rows, y_rows, s_rows, o);
-  };
-  ASSIGN_OR_RETURN(concept_layer::TrainResult trained, train(h, y, skills, co));
-  if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
+  return co;
+}
 
-  if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
-  ASSIGN_OR_RETURN(const Eigen::MatrixXd c_in, trained.layer.ForwardBatch(h));
-  std::vector<std::vector<tree::SkillWindow>> concept_eps = ConceptEpisodes(episodes, c_in);
-  tree::TreeOptions to = options.tree;
-  to.random_state = options.seed;
+// Tree rows of every (frame of step t-1, frame of step t) pair with history, else one per frame.
+int64_t TreeRowCount(const std::vector<std::vector<tree::SkillWindow>>& episodes, bool history) {
+  int64_t rows = 0;
+  for (const auto& ep : episodes)
+    for (size_t i = 0; i < ep.size(); ++i)
+      rows += history ? static_cast<int64_t>(ep[i].frames.size() * ep[i == 0 ? 0 : i - 1].frames.size())
+                      : static_cast<int64_t>(ep[i].frames.size());
+  return rows;
+}
+
+struct Trained {
+  concept_layer::TrainResult layer;
+  tree::TreeModel tree;
+  tree::TreeOptions tree_options;
+  std::vector<std::vector<tree::SkillWindow>> tree_episodes;  // the concept values the tree was fitted on
   std::optional<DecisionConceptsChoice> choice;
-  if (options.held_out_decision_concepts && episodes.size() >= 2) {
-    ASSIGN_OR_RETURN(const Eigen::MatrixXd c_out, HeldOutTrainingConcepts(episodes, h, y, skills, co, train));
-    if (options.cancel && options.cancel->load()) return absl::CancelledError("training canceled");
-    std::vector<std::vector<tree::SkillWindow>> held_eps = ConceptEpisodes(episodes, c_out);
-    if (options.choose_decision_concepts) {
-      ASSIGN_OR_RETURN(choice, ChooseDecisionConcepts(concept_eps, held_eps, names, options.history, to));
-      if (choice->held_out) concept_eps = std::move(held_eps);
-    } else {
-      concept_eps = std::move(held_eps);
-    }
-  }
-  if (options.on_progress) options.on_progress({"tree", 0, 1, 0});
-  ASSIGN_OR_RETURN(tree::TreeModel t, FitTreeOnConcepts(concept_eps, names, options.history, to));
-  if (options.on_progress) options.on_progress({"tree", 1, 1, 0});
+};
 
+v1::ModelFile ModelFileFor(const Trained& t, const std::vector<EpisodeData>& episodes,
+                           const std::vector<std::string>& names, const std::string& task,
+                           const v1::EncoderInfo& encoder, const StackedRows& rows, const TrainOptions& options) {
   v1::ModelFile mf;
   mf.set_format_version(model::kModelFormatVersion);
   auto* cs = mf.mutable_concept_set();
@@ -243,33 +240,77 @@ absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& e
   cs->set_version(1);
   for (const auto& nm : names) cs->add_names(nm);
   *mf.mutable_encoder() = encoder;
-  mf.mutable_encoder()->set_dim(d);
-  ConceptLayerToProto(trained.layer, mf.mutable_concept_layer());
-  model::TreeToProto(t, mf.mutable_tree());
+  mf.mutable_encoder()->set_dim(static_cast<int>(rows.h.cols()));
+  ConceptLayerToProto(t.layer.layer, mf.mutable_concept_layer());
+  model::TreeToProto(t.tree, mf.mutable_tree());
   mf.set_history(options.history);
   auto* tr = mf.mutable_training();
   tr->set_skill_loss_weight(options.lambda);
-  tr->set_max_depth(to.max_depth);
-  tr->set_criterion(model::CriterionToProto(to.criterion));
-  tr->set_class_weight(model::ClassWeightToProto(to.class_weight));
+  tr->set_max_depth(t.tree_options.max_depth);
+  tr->set_criterion(model::CriterionToProto(t.tree_options.criterion));
+  tr->set_class_weight(model::ClassWeightToProto(t.tree_options.class_weight));
   tr->set_seed(options.seed);
-  tr->set_num_frames(n);
-  int64_t tree_rows = 0;
-  for (const auto& ep : concept_eps)
-    for (size_t i = 0; i < ep.size(); ++i)
-      tree_rows += options.history ? static_cast<int64_t>(ep[i].frames.size() * ep[i == 0 ? 0 : i - 1].frames.size())
-                                   : static_cast<int64_t>(ep[i].frames.size());
-  tr->set_num_tree_rows(tree_rows);
+  tr->set_num_frames(rows.h.rows());
+  tr->set_num_tree_rows(TreeRowCount(t.tree_episodes, options.history));
   for (const auto& ep : episodes) tr->add_episode_ids(ep.episode_id);
   tr->set_created_unix_s(std::time(nullptr));
   tr->set_writer("concepttree 0.1.0");
-  (*tr->mutable_metrics())["train_bce"] = trained.final_full.bce;
-  (*tr->mutable_metrics())["train_ce"] = trained.final_full.ce;
-  if (choice) {
-    (*tr->mutable_metrics())["decision_concepts_held_out"] = choice->held_out ? 1 : 0;
-    (*tr->mutable_metrics())["loo_step_accuracy_in_sample"] = choice->in_sample_accuracy;
-    (*tr->mutable_metrics())["loo_step_accuracy_held_out"] = choice->held_out_accuracy;
+  (*tr->mutable_metrics())["train_bce"] = t.layer.final_full.bce;
+  (*tr->mutable_metrics())["train_ce"] = t.layer.final_full.ce;
+  if (t.choice) {
+    (*tr->mutable_metrics())["decision_concepts_held_out"] = t.choice->held_out ? 1 : 0;
+    (*tr->mutable_metrics())["loo_step_accuracy_in_sample"] = t.choice->in_sample_accuracy;
+    (*tr->mutable_metrics())["loo_step_accuracy_held_out"] = t.choice->held_out_accuracy;
   }
+  return mf;
+}
+
+}  // namespace
+
+absl::StatusOr<v1::ModelFile> TrainConceptTree(const std::vector<EpisodeData>& episodes,
+                                               const std::vector<std::string>& names, const std::string& task,
+                                               const v1::EncoderInfo& encoder, const TrainOptions& options) {
+  if (episodes.empty()) return absl::InvalidArgumentError("no training episodes");
+  if (names.empty()) return absl::InvalidArgumentError("empty concept set");
+  ASSIGN_OR_RETURN(const StackedRows rows, StackEpisodes(episodes, static_cast<int>(names.size())));
+  const concept_layer::TrainOptions co = LayerOptions(options, rows.num_skills);
+  std::optional<concept_layer::FeatureTransform> transform;
+  if (options.condition_inputs) {
+    if (options.on_progress) options.on_progress({"concept_layer", 0, options.steps, 0});
+    ASSIGN_OR_RETURN(transform, concept_layer::FitFeatureTransform(rows.h, options.input));
+  }
+  auto train = [&](const Eigen::MatrixXd& h_rows, const Eigen::MatrixXd& y_rows, const std::vector<int>& s_rows,
+                   const concept_layer::TrainOptions& o) {
+    return transform ? concept_layer::TrainWithTransform(*transform, h_rows, y_rows, s_rows, o)
+                     : concept_layer::Train(h_rows, y_rows, s_rows, o);
+  };
+  auto canceled = [&] { return options.cancel && options.cancel->load(); };
+  Trained t;
+  ASSIGN_OR_RETURN(t.layer, train(rows.h, rows.y, rows.skills, co));
+  if (canceled()) return absl::CancelledError("training canceled");
+
+  if (options.on_progress) options.on_progress({"concepts", 0, 1, 0});
+  ASSIGN_OR_RETURN(const Eigen::MatrixXd c_in, t.layer.layer.ForwardBatch(rows.h));
+  t.tree_episodes = ConceptEpisodes(episodes, c_in);
+  t.tree_options = options.tree;
+  t.tree_options.random_state = options.seed;
+  if (options.held_out_decision_concepts && episodes.size() >= 2) {
+    ASSIGN_OR_RETURN(const Eigen::MatrixXd c_out,
+                     HeldOutTrainingConcepts(episodes, rows.h, rows.y, rows.skills, co, train));
+    if (canceled()) return absl::CancelledError("training canceled");
+    std::vector<std::vector<tree::SkillWindow>> held_eps = ConceptEpisodes(episodes, c_out);
+    if (options.choose_decision_concepts) {
+      ASSIGN_OR_RETURN(t.choice,
+                       ChooseDecisionConcepts(t.tree_episodes, held_eps, names, options.history, t.tree_options));
+      if (t.choice->held_out) t.tree_episodes = std::move(held_eps);
+    } else {
+      t.tree_episodes = std::move(held_eps);
+    }
+  }
+  if (options.on_progress) options.on_progress({"tree", 0, 1, 0});
+  ASSIGN_OR_RETURN(t.tree, FitTreeOnConcepts(t.tree_episodes, names, options.history, t.tree_options));
+  if (options.on_progress) options.on_progress({"tree", 1, 1, 0});
+  v1::ModelFile mf = ModelFileFor(t, episodes, names, task, encoder, rows, options);
   RETURN_IF_ERROR(model::ValidateModelFile(mf));
   return mf;
 }
