@@ -1,5 +1,5 @@
-// results.json and report.md of an experiment, and WriteOutputs (which also draws the plots
-// and renders the trees).
+// report.md of an experiment (one section per function) and WriteOutputs (which also writes
+// results.json, draws the plots and renders the trees).
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -16,6 +16,7 @@
 #include "absl/strings/str_join.h"
 #include "common/experiment/experiment.h"
 #include "common/experiment/paper.h"
+#include "common/experiment/report_format.h"
 #include "common/metrics/episode_metrics.h"
 #include "common/sim/variation.h"
 #include "common/tree/export.h"
@@ -25,338 +26,23 @@
 namespace concepttree::experiment {
 namespace {
 
-using nlohmann::json;
+using namespace report;  // NOLINT: the shared formatting helpers
 
-std::optional<metrics::MeanStd> MS(const PerSeed& v) {
-  std::vector<double> f;
-  for (double x : v)
-    if (std::isfinite(x)) f.push_back(x);
-  auto r = metrics::ComputeMeanStd(f);
-  if (!r.ok()) return std::nullopt;
-  return *r;
-}
-
-json MSJson(const PerSeed& v) {
-  auto s = MS(v);
-  if (!s) return nullptr;
-  return json{{"mean", s->mean}, {"std", s->std}};
-}
-
-json Finite(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
-
-json SeedsJson(const PerSeed& v) {
-  json a = json::array();
-  for (double x : v) a.push_back(Finite(x));
-  return a;
-}
-
-std::string TaskName(const ExperimentResults& r, const std::string& id) {
-  for (const auto& t : r.tasks)
-    if (t.id == id) return t.name;
-  return id;
-}
-
-const TaskInfo* FindTask(const ExperimentResults& r, const std::string& id) {
-  for (const auto& t : r.tasks)
-    if (t.id == id) return &t;
-  return nullptr;
-}
-
-// The paper's name for our method rows.
-std::string PaperMethodName(const std::string& m) {
-  if (m == kLabelFreeCbm) return "Label-free CBM";
-  if (m == kVlgCbm) return "VLG-CBM";
-  return m;
-}
-
-const MethodResult* FindMethod(const ExperimentResults& r, const std::string& task, const std::string& m, bool h) {
-  for (const auto& x : r.methods)
-    if (x.task == task && x.method == m && x.history == h) return &x;
-  return nullptr;
-}
-
-// Best depth per λ (highest mean CR; ties: the shallower depth).
-struct LambdaBest {
-  double lambda = 0;
-  int depth = 0;
-  metrics::MeanStd cr;
-};
-std::vector<LambdaBest> BestDepths(const ExperimentResults& r, const std::string& task) {
-  std::map<double, LambdaBest> best;
-  for (const auto& p : r.lambda) {
-    if (p.task != task) continue;
-    auto s = MS(p.cr);
-    if (!s) continue;
-    auto it = best.find(p.lambda);
-    if (it == best.end() || s->mean > it->second.cr.mean + 1e-12 ||
-        (std::abs(s->mean - it->second.cr.mean) <= 1e-12 && p.depth < it->second.depth))
-      best[p.lambda] = {p.lambda, p.depth, *s};
+// The header and separator rows of a table with a column per task after "| | Method |".
+std::pair<std::string, std::string> TaskColumns(const ExperimentResults& r) {
+  std::string head = "| | Method |";
+  std::string sep = "|---|---|";
+  for (const auto& t : r.tasks) {
+    absl::StrAppend(&head, " ", t.name, " |");
+    absl::StrAppend(&sep, "---|");
   }
-  std::vector<LambdaBest> out;
-  for (auto& [l, b] : best) out.push_back(b);
-  return out;
+  return {head, sep};
 }
 
-std::string Pct(const std::optional<metrics::MeanStd>& s) {
-  if (!s) return "—";
-  return absl::StrFormat("%.2f ± %.2f", 100 * s->mean, 100 * s->std);
-}
-std::string Num(const std::optional<metrics::MeanStd>& s, int decimals = 2) {
-  if (!s) return "—";
-  return absl::StrFormat("%.*f ± %.*f", decimals, s->mean, decimals, s->std);
-}
-std::string PaperPct(const std::optional<PaperValue>& p) {
-  if (!p) return "";
-  return absl::StrFormat(" (%.2f ± %.2f)", p->mean, p->std);
-}
-std::string PaperNum(const PaperValue& p, int decimals = 2) {
-  return absl::StrFormat(" (%.*f ± %.*f)", decimals, p.mean, decimals, p.std);
-}
-std::string Frac(int a, int b) {
-  if (b <= 0) return "—";
-  return absl::StrFormat("%d / %d = %.1f%%", a, b, 100.0 * a / b);
-}
-
-}  // namespace
-
-std::string ResultsJson(const ExperimentResults& r) {
+// The header, the protocol and the task table.
+void ProtocolSection(const ExperimentResults& r, std::string* out) {
   const ExperimentOptions& o = r.options;
-  json j;
-  json cfg = {{"preset", o.preset},
-              {"quick", o.quick},
-              {"tasks", o.tasks},
-              {"seeds", o.seeds},
-              {"train_episodes", o.data.train_episodes},
-              {"test_episodes_override", o.data.test_episodes},
-              {"frame_stride", o.data.frame_stride},
-              {"window_frames", o.data.window_frames},
-              {"augment_copies", o.data.augment_copies},
-              {"concept_steps", o.concept_steps},
-              {"concept_layer_inputs",
-               o.condition_inputs ? json{{"standardize", o.input.standardize}, {"max_dim", o.input.max_dim}}
-                                  : json("raw")},
-              {"weight_decay", o.weight_decay},
-              {"label_smoothing", o.label_smoothing},
-              {"decision_concepts", !o.held_out_decision_concepts ? "in-sample"
-                                    : o.choose_decision_concepts ? "choose"
-                                                                 : "held-out"},
-              {"main_depth", o.main_depth},
-              {"depths", o.depths},
-              {"lambdas", o.lambdas},
-              {"lambda_depths", {o.lambda_depth_min, o.lambda_depth_max}},
-              {"linear_path_points", o.linear_path_points},
-              {"linear_max_rows", o.linear_max_rows},
-              {"encoder", {{"id", r.encoder_id}, {"version", r.encoder_version}}},
-              {"episodes_shared_across_seeds", true},
-              {"train_sim_seeds_from", o.data.train_seed_base},
-              {"test_sim_seeds_from", o.data.test_seed_base},
-              {"test_split", std::string(sim::SplitName(o.data.test_split))},
-              {"data", "simulated (ct_sim): frames, VLM labels (sim-vlm-v1), similarity scores (sim-clip-v1)"},
-              {"command", o.command_line},
-              {"wall_seconds", r.wall_seconds},
-              {"cr_unit", "fraction in [0, 1]; paper_* values converted from the paper's percent"}};
-  j["experiment"] = cfg;
-  json tasks = json::array();
-  for (const auto& t : r.tasks)
-    tasks.push_back({{"id", t.id},
-                     {"name", t.name},
-                     {"concepts", t.concepts},
-                     {"skills", t.classes},
-                     {"steps", t.num_steps},
-                     {"lambda", t.lambda},
-                     {"train_episodes", t.train_episodes},
-                     {"train_frames", t.train_frames},
-                     {"frames_per_window", t.frames_per_window},
-                     {"window_drift", t.window_drift},
-                     {"vlm_label_error", t.label_error},
-                     {"concept_input_dim", t.concept_input_dim},
-                     {"feature_cache", {{"hits", t.feature_cache_hits}, {"misses", t.feature_cache_misses}}},
-                     {"test_episodes", t.test_episodes},
-                     {"test_steps", t.test_steps},
-                     {"data_seconds", t.data_seconds},
-                     {"render_seconds", t.render_seconds},
-                     {"encode_seconds", t.encode_seconds},
-                     {"method_seconds", t.method_seconds}});
-  j["tasks"] = tasks;
-
-  json rows = json::array();
-  for (const auto& m : r.methods) {
-    auto cr = MS(m.cr);
-    auto sa = MS(m.step_accuracy);
-    json row = {{"task", m.task},
-                {"method", m.method},
-                {"history", m.history},
-                {"cr_mean", cr ? json(cr->mean) : json(nullptr)},
-                {"cr_std", cr ? json(cr->std) : json(nullptr)},
-                {"seeds", static_cast<int>(m.cr.size())},
-                {"step_accuracy", sa ? json(sa->mean) : json(nullptr)},
-                {"step_accuracy_std", sa ? json(sa->std) : json(nullptr)},
-                {"cr_per_seed", SeedsJson(m.cr)}};
-    if (!m.held_out_concepts.empty()) row["tree_on_held_out_concepts_per_seed"] = SeedsJson(m.held_out_concepts);
-    if (!m.lambda.empty()) {
-      row["linear_lambda_per_seed"] = SeedsJson(m.lambda);
-      row["linear_nonzero_weights_per_seed"] = SeedsJson(m.nonzero_weights);
-    }
-    if (auto p = PaperMainResult(PaperMethodName(m.method), m.history, m.task)) {
-      row["paper_cr_mean"] = p->mean / 100;
-      row["paper_cr_std"] = p->std / 100;
-    }
-    rows.push_back(row);
-  }
-  j["rows"] = rows;
-
-  json ab;
-  json settings = json::array();
-  for (const auto& s : r.settings)
-    settings.push_back({{"task", s.task},
-                        {"setting", s.setting},
-                        {"cr", MSJson(s.cr)},
-                        {"used_concepts", MSJson(s.used_concepts)},
-                        {"internal_nodes", MSJson(s.internal_nodes)},
-                        {"leaves", MSJson(s.leaves)},
-                        {"path_length", MSJson(s.path_length)},
-                        {"cr_per_seed", SeedsJson(s.cr)}});
-  ab["settings"] = settings;
-  json depth = json::array();
-  for (const auto& p : r.depth)
-    depth.push_back({{"task", p.task},
-                     {"history", p.history},
-                     {"depth", p.depth},
-                     {"cr", MSJson(p.cr)},
-                     {"step_accuracy", MSJson(p.step_accuracy)},
-                     {"used_concepts", MSJson(p.used_concepts)},
-                     {"internal_nodes", MSJson(p.internal_nodes)},
-                     {"leaves", MSJson(p.leaves)},
-                     {"path_length", MSJson(p.path_length)}});
-  ab["depth"] = depth;
-  json lam = json::array();
-  for (const auto& p : r.lambda)
-    lam.push_back({{"task", p.task}, {"lambda", p.lambda}, {"depth", p.depth}, {"cr", MSJson(p.cr)}});
-  ab["lambda"] = lam;
-  json best = json::array();
-  for (const auto& t : r.tasks)
-    for (const LambdaBest& b : BestDepths(r, t.id)) {
-      json e = {{"task", t.id},
-                {"lambda", b.lambda},
-                {"best_depth", b.depth},
-                {"cr", {{"mean", b.cr.mean}, {"std", b.cr.std}}}};
-      if (auto p = PaperSkillLossResult(b.lambda, t.id))
-        e["paper"] = {{"cr_mean", p->mean / 100}, {"cr_std", p->std / 100}, {"best_depth", p->depth}};
-      best.push_back(e);
-    }
-  ab["lambda_best_depth"] = best;
-  j["ablations"] = ab;
-
-  json interp;
-  json tvl = json::array();
-  for (const auto& x : r.interpretability) {
-    json e = {{"task", x.task},
-              {"history", x.history},
-              {"tree", {{"uc", MSJson(x.tree_uc)}, {"in", MSJson(x.tree_in)}, {"apl", MSJson(x.tree_apl)}}},
-              {"linear", {{"uc", MSJson(x.linear_uc)}, {"nzw", MSJson(x.linear_nzw)}, {"cps", MSJson(x.linear_cps)}}}};
-    if (auto p = PaperInterpretabilityFor(x.task); p && x.history) {
-      auto pv = [](const PaperValue& v) { return json{{"mean", v.mean}, {"std", v.std}}; };
-      e["paper"] = {{"tree", {{"uc", pv(p->tree_uc)}, {"in", pv(p->tree_in)}, {"apl", pv(p->tree_apl)}}},
-                    {"linear", {{"uc", pv(p->linear_uc)}, {"nzw", pv(p->linear_nzw)}, {"cps", pv(p->linear_cps)}}}};
-    }
-    tvl.push_back(e);
-  }
-  interp["tree_vs_linear"] = tvl;
-  json imp = json::array();
-  for (const auto& x : r.importance) {
-    const TaskInfo* t = FindTask(r, x.task);
-    json cs = json::array();
-    for (size_t k = 0; k < x.tree_importance.size(); ++k)
-      cs.push_back({{"concept", t ? t->concepts[k] : std::to_string(k)},
-                    {"importance", MSJson(x.tree_importance[k])},
-                    {"linear_abs_weight", MSJson(x.linear_weight[k])}});
-    imp.push_back({{"task", x.task}, {"history", x.history}, {"concepts", cs}});
-  }
-  interp["concept_importance"] = imp;
-  json cacc = json::array();
-  for (const auto& x : r.concept_accuracy) {
-    const TaskInfo* t = FindTask(r, x.task);
-    json cs = json::array();
-    for (size_t k = 0; k < x.test_accuracy.size(); ++k)
-      cs.push_back({{"concept", t ? t->concepts[k] : std::to_string(k)},
-                    {"test_accuracy_vs_truth", MSJson(x.test_accuracy[k])},
-                    {"test_true_fraction", x.test_true_fraction[k]},
-                    {"train_accuracy_vs_vlm_label", MSJson(x.train_label_accuracy[k])},
-                    {"test_brier", MSJson(x.test_brier[k])},
-                    {"path_uses", x.path_uses[k]},
-                    {"path_wrong", x.path_wrong[k]}});
-    cacc.push_back({{"task", x.task}, {"concepts", cs}});
-  }
-  interp["concept_layer_accuracy"] = cacc;
-  j["interpretability"] = interp;
-
-  json iv;
-  json per = json::array();
-  int te = 0, tf = 0, td = 0, ta = 0;
-  json cases = json::array();
-  for (const auto& x : r.interventions) {
-    per.push_back({{"task", x.task},
-                   {"history", x.history},
-                   {"errors", x.errors},
-                   {"diagnosed", x.diagnosed},
-                   {"fixed", x.fixed},
-                   {"edit_agrees_with_truth", x.truth_agrees},
-                   {"fix_rate", x.errors > 0 ? json(static_cast<double>(x.fixed) / x.errors) : json(nullptr)},
-                   {"fix_rate_over_seeds", MSJson(x.fix_rate)}});
-    te += x.errors;
-    tf += x.fixed;
-    td += x.diagnosed;
-    ta += x.truth_agrees;
-    for (const auto& [seed, c] : x.cases)
-      cases.push_back({{"task", x.task},
-                       {"history", x.history},
-                       {"seed", seed},
-                       {"episode", c.episode},
-                       {"step", c.step},
-                       {"expected", c.expected},
-                       {"predicted", c.predicted},
-                       {"diagnosed", c.diagnosed},
-                       {"concept", c.concept_name},
-                       {"history_copy", c.is_history},
-                       {"value", c.value},
-                       {"threshold", c.threshold},
-                       {"suggested", c.suggested},
-                       {"after", c.after},
-                       {"fixed", c.fixed},
-                       {"truth", c.truth},
-                       {"edit_agrees_with_truth", c.truth_agrees}});
-  }
-  iv["per_task"] = per;
-  iv["total"] = {{"errors", te},
-                 {"diagnosed", td},
-                 {"fixed", tf},
-                 {"edit_agrees_with_truth", ta},
-                 {"fix_rate", te > 0 ? json(static_cast<double>(tf) / te) : json(nullptr)}};
-  iv["cases"] = cases;
-  j["interventions"] = iv;
-
-  json diag = json::array();
-  for (const auto& m : r.oracle) {
-    auto cr = MS(m.cr);
-    auto sa = MS(m.step_accuracy);
-    diag.push_back({{"task", m.task},
-                    {"method", m.method},
-                    {"history", m.history},
-                    {"cr_mean", cr ? json(cr->mean) : json(nullptr)},
-                    {"cr_std", cr ? json(cr->std) : json(nullptr)},
-                    {"step_accuracy", sa ? json(sa->mean) : json(nullptr)}});
-  }
-  j["diagnostics"] = {{"oracle_perception", diag},
-                      {"note", "tree (main depth) fit on the VLM labels of the training frames, evaluated on the "
-                               "ground-truth concepts of the test decision frames: ConceptTree with perfect "
-                               "perception (not in the paper)"}};
-  return j.dump(1);
-}
-
-std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::string>& notes) {
-  const ExperimentOptions& o = r.options;
-  std::string md;
-  auto add = [&](const std::string& s) { absl::StrAppend(&md, s, "\n"); };
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   add("# ConceptTree experiments on the simulated kitchen");
   add("");
   add(absl::StrCat("Command: `", o.command_line.empty() ? "(library call)" : o.command_line, "`  "));
@@ -420,18 +106,19 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
       "from frame 0's, i.e. where the copied frame-0 label is wrong even if the VLM was right.");
   add("");
 
+}
+
+// §1, the completion-rate table (Table 1 analogue).
+void CompletionSection(const ExperimentResults& r, std::string* out) {
+  const ExperimentOptions& o = r.options;
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   // ---- Table 1.
   add("## 1. Completion rate (Table 1 analogue)");
   add("");
   add(absl::StrCat("CR in %, mean ± std over ", o.seeds, " seeds; the paper's value in parentheses. ConceptTree at max "
                    "depth ", o.main_depth, "."));
   add("");
-  std::string head = "| | Method |";
-  std::string sep = "|---|---|";
-  for (const auto& t : r.tasks) {
-    absl::StrAppend(&head, " ", t.name, " |");
-    absl::StrAppend(&sep, "---|");
-  }
+  const auto [head, sep] = TaskColumns(r);
   add(head);
   add(sep);
   for (bool h : {false, true}) {
@@ -468,6 +155,12 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
       "run here.");
   add("");
 
+}
+
+// §2, settings, depth and λ.
+void AblationsSection(const ExperimentResults& r, std::string* out) {
+  const ExperimentOptions& o = r.options;
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   // ---- Ablations.
   add("## 2. Ablations");
   add("");
@@ -541,6 +234,12 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   }
   add("");
 
+}
+
+// §3, tree against linear head, concept importance and accuracy.
+void InterpretabilitySection(const ExperimentResults& r, std::string* out) {
+  const ExperimentOptions& o = r.options;
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   // ---- Interpretability.
   add("## 3. Interpretability");
   add("");
@@ -629,6 +328,11 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   }
   add("");
 
+}
+
+// §4, the intervention study and a decision-path case.
+void InterventionsSection(const ExperimentResults& r, std::string* out) {
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   // ---- Interventions.
   add("## 4. Intervention study");
   add("");
@@ -682,6 +386,12 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
     add("");
   }
 
+}
+
+// §5 and the closing sections: diagnostics, files, method details, notes.
+void DiagnosticsSection(const ExperimentResults& r, const std::vector<std::string>& notes, std::string* out) {
+  const ExperimentOptions& o = r.options;
+  auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };
   add("## 5. Diagnostics (not in the paper)");
   add("");
   add(absl::StrCat("Perfect perception: a tree (max depth ", o.main_depth,
@@ -689,6 +399,7 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
                    "of the test decision frames. It separates the decision structure (history, aliasing) from "
                    "perception: the gap to ConceptTree above is what the concept layer loses."));
   add("");
+  const auto [head, sep] = TaskColumns(r);
   add(head);
   add(sep);
   for (bool h : {false, true}) {
@@ -741,6 +452,18 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
     add("");
     for (const auto& n : notes) add("- " + n);
   }
+}
+
+}  // namespace
+
+std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::string>& notes) {
+  std::string md;
+  ProtocolSection(r, &md);
+  CompletionSection(r, &md);
+  AblationsSection(r, &md);
+  InterpretabilitySection(r, &md);
+  InterventionsSection(r, &md);
+  DiagnosticsSection(r, notes, &md);
   return md;
 }
 
