@@ -3,7 +3,7 @@
 # ablations, interpretability statistics, the intervention study, results.json / report.md
 # and OpenCV plots.
 add_library(ct_experiment data.cc
-  feature_cache.cc seed_results.cc methods.cc experiment.cc report.cc report_format.cc results_json.cc plots.cc paper.cc progress.cc)
+  feature_cache.cc seed_results.cc methods.cc experiment.cc seed_study.cc report.cc report_format.cc results_json.cc plots.cc paper.cc progress.cc)
 target_link_libraries(ct_experiment
   PUBLIC ct_sim ct_util ct_encoder ct_concept ct_linear ct_metrics ct_tree ct_pipeline Eigen3::Eigen
          absl::status absl::statusor nlohmann_json::nlohmann_json opencv_core
