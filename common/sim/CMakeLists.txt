@@ -3,7 +3,7 @@
 # ground truth with visibility, an OpenCV renderer, simulated VLM / similarity annotators,
 # in-memory episodes, a live Kitchen for a simulated controller, the episode directory.
 add_library(ct_sim
-  task.cc state.cc variation.cc scene.cc concepts.cc draw.cc render.cc
+  task.cc state.cc variation.cc scene.cc scene_motion.cc concepts.cc draw.cc render.cc
   annotator.cc episode.cc episode_io.cc)
 target_link_libraries(ct_sim
   PUBLIC ct_image ct_util absl::status absl::statusor nlohmann_json::nlohmann_json opencv_core
