@@ -113,6 +113,8 @@ SkillHead InitialHead(int num_concepts, int num_skills, uint64_t seed) {
   return head;
 }
 
+// Long by design: the Adam loop of the concept layer and skill head (paper Eq. 1-3) kept together
+// so its order of updates is visible.
 absl::StatusOr<TrainResult> Train(const Eigen::MatrixXd& H, const Eigen::MatrixXd& Y,
                                   const std::vector<int>& skills, const TrainOptions& options) {
   RETURN_IF_ERROR(ValidateOptions(options));

@@ -78,6 +78,8 @@ std::string OnnxEncoder::LastFeatureMap() const {
   return "";
 }
 
+// Long by design: loading, layer resolution and validation of one ONNX model, each failure with
+// its own message.
 absl::StatusOr<std::unique_ptr<OnnxEncoder>> OnnxEncoder::Create(const EncoderSpec& spec) {
   if (spec.model_path.empty()) {
     return absl::InvalidArgumentError(
@@ -215,6 +217,7 @@ absl::Status OnnxEncoder::ForwardChunk(const std::vector<cv::Mat>& images, size_
   return absl::OkStatus();
 }
 
+// Long by design: one batch through the network: blob, forward, pooling, copy out.
 absl::Status OnnxEncoder::ForwardChunkAt(int side, const std::vector<cv::Mat>& images, size_t begin,
                                          size_t end, std::vector<std::vector<float>>& features) const {
   const int n = static_cast<int>(end - begin);

@@ -116,6 +116,8 @@ int FramesToEncode(const sim::TaskSpec& task, const DataOptions& o) {
          TestEpisodesFor(task, o) * task.num_steps();
 }
 
+// Long by design: the data collection in order (episodes, windows, frames, labels, features, test
+// steps) with one progress count across it.
 absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encoder::Encoder& enc,
                                          const DataOptions& o) {
   if (o.train_episodes <= 0) return absl::InvalidArgumentError("need at least one training episode");

@@ -237,6 +237,7 @@ void AblationsSection(const ExperimentResults& r, std::string* out) {
 }
 
 // §3, tree against linear head, concept importance and accuracy.
+// Long by design: three tables of one report section, each a few lines of formatting.
 void InterpretabilitySection(const ExperimentResults& r, std::string* out) {
   const ExperimentOptions& o = r.options;
   auto add = [out](const std::string& s) { absl::StrAppend(out, s, "\n"); };

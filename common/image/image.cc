@@ -93,6 +93,7 @@ bool IsJpegSof(unsigned char marker) {
 // Walks the JPEG marker segments and entropy-coded scans up to EOI. libjpeg
 // decodes a truncated file "successfully" (grey bottom rows, one warning on
 // stderr), so truncation has to be detected from the structure.
+// Long by design: a JPEG marker walk, one marker kind after another.
 absl::StatusOr<HeaderInfo> CheckJpegStructure(std::string_view data) {
   const auto* p = reinterpret_cast<const unsigned char*>(data.data());
   const size_t n = data.size();
@@ -209,6 +210,8 @@ ImageFormat DetectImageFormat(std::string_view encoded) {
   return ImageFormat::kUnknown;
 }
 
+// Long by design: decoding with every refusal (size, format, dimensions, channels) checked in the
+// order the bytes are read.
 absl::StatusOr<cv::Mat> DecodeImage(const std::vector<uint8_t>& encoded,
                                     const DecodeOptions& options) {
   return DecodeImage(

@@ -394,6 +394,7 @@ SparseLinearModel RegularizationPath::ModelAt(size_t i) const {
   return m;
 }
 
+// Long by design: the regularisation path of glm-saga (REFERENCES.md) in its reference order.
 absl::StatusOr<RegularizationPath> FitPath(const LabeledData& train, int num_classes,
                                            const PathOptions& options,
                                            const LabeledData* validation) {

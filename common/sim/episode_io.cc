@@ -183,6 +183,7 @@ std::string FrameFileName(int index, const std::string& extension) {
   return buf;
 }
 
+// Long by design: writes the manifest's fields in file order, the mirror of EpisodeFromJson.
 OJson EpisodeToJson(const Episode& ep, const std::string& extension) {
   OJson j;
   j["format"] = kEpisodeFormat;
@@ -297,6 +298,8 @@ absl::Status WriteEpisodeDir(const Episode& ep, const std::string& dir, const Ep
   return util::WriteFile((fs::path(dir) / "episode.json").string(), EpisodeToJson(ep, ext).dump(1) + "\n");
 }
 
+// Long by design: reads the manifest's fields in file order, each with its own error naming the
+// field and file; one reading of the format in one place.
 absl::StatusOr<Episode> EpisodeFromJson(const Json& j, const std::string& source) {
   if (!j.is_object()) return Bad(source, "", "the top level must be a JSON object");
   ASSIGN_OR_RETURN(std::string format, String(j, "format", source, ""));

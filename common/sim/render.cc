@@ -60,6 +60,8 @@ Renderer::Renderer(const SceneLayout& layout, const Variation& variation) : layo
   }
 }
 
+// Long by design: painter's order of the static kitchen (wall, counter, appliances, shelves), one
+// sequence.
 void Renderer::PaintBackground() {
   const SceneLayout& L = layout_;
   const float light = variation_.lighting.direction;
@@ -197,6 +199,8 @@ void Renderer::PaintBackground() {
   draw::SoftShadow(img, cv::Point2f(W + 80.f, H / 2.f), cv::Size2f(420, H), 0.18f);
 }
 
+// Long by design: painter's order: what is drawn later covers what is drawn earlier, so the layers
+// stay in one sequence.
 void Renderer::PaintDynamic(const ScenePose& pose, cv::Point2f cam, cv::Mat& img) const {
   const SceneLayout& L = layout_;
   const float light = variation_.lighting.direction;

@@ -208,6 +208,8 @@ ItemPose SceneModel::MakeItem(ItemKind kind, Place place, cv::Point2f base) cons
   return it;
 }
 
+// Long by design: places every item of a state in one pass, task by task; the placements read as
+// one layout.
 ScenePose SceneModel::RestPose(const State& state) const {
   const SceneLayout& L = layout_;
   ScenePose p;

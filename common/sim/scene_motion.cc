@@ -170,6 +170,7 @@ bool MoveMotion(const Motion& m, const SkillCall& call) {
 
 // pour / pour_preheat: tip the source over the receiver's mouth; the contents move across
 // while the stream runs. False when either item is not in the scene.
+// Long by design: one skill's choreography on the script clock, key frame after key frame.
 bool PourMotion(const Motion& m, const SkillCall& call) {
   const ScenePose& p0 = m.p0;
   const ScenePose& p1 = m.p1;

@@ -11,6 +11,7 @@
 namespace concepttree::sim {
 namespace {
 
+// Long by design: the four tasks' data (concepts, skills, expert sequences) as one table.
 std::vector<TaskSpec> BuildTasks() {
   std::vector<TaskSpec> tasks;
 

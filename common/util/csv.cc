@@ -20,6 +20,8 @@ int CsvTable::ColumnIndex(std::string_view name) const {
   return -1;
 }
 
+// Long by design: one state machine over the characters (RFC 4180 quoting), with line-numbered
+// errors.
 absl::StatusOr<CsvTable> ParseCsv(std::string_view text, std::string source) {
   CsvTable t;
   t.source = std::move(source);

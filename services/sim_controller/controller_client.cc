@@ -75,6 +75,8 @@ void ControllerClient::Update(const std::string& id, v1::CommandState state, dou
   Write(m);
 }
 
+// Long by design: one controller session as the protocol's sequence (register, heartbeat,
+// commands, e-stop acknowledgement, end) around one stream.
 absl::Status ControllerClient::RunSession() {
   grpc::ClientContext ctx;
   std::unique_ptr<grpc::ClientReaderWriter<v1::ControllerMessage, v1::GatewayMessage>> stream;

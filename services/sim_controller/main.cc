@@ -40,6 +40,7 @@ ABSL_FLAG(bool, reconnect, true, "reconnect to the gateway after a session ends"
 ABSL_FLAG(std::string, labeler_identity, "labeler",
           "with --tls_dir: the certificate (role service) the simulated VLM labeler writes labels with");
 
+// Long by design: the controller's flags, read and checked in one list.
 int main(int argc, char** argv) {
   namespace cs = concepttree::services;
   namespace sc = concepttree::simctl;

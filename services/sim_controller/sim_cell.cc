@@ -153,6 +153,7 @@ SkillOutcome SimCell::Interrupted(v1::CommandState state, const std::string& rea
   return out;
 }
 
+// Long by design: one skill played frame by frame with its camera, progress and stop checks.
 SkillOutcome SimCell::Execute(const v1::SkillCommand& cmd, const std::function<std::string()>& stop,
                               const std::function<void(double)>& progress) {
   const int step = cmd.step();

@@ -5,6 +5,7 @@
 
 namespace concepttree::services {
 
+// Long by design: one small lambda per backend call, listed together.
 TrainerBackend MakeGrpcTrainerBackend(std::shared_ptr<v1::StoreService::StubInterface> store,
                                       std::shared_ptr<v1::ConceptService::StubInterface> concept_stub,
                                       std::shared_ptr<v1::PolicyService::StubInterface> policy, int dl) {

@@ -190,6 +190,7 @@ void ProgressBar(const v1::TrainingJob& j) {
   std::fflush(stderr);
 }
 
+// Long by design: a flat list of the command's flags, each checked where it is read.
 absl::Status Train(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
   const int dl = ClientDeadline(a);

@@ -77,6 +77,7 @@ constexpr char kUsage[] =
     "  --test-split train  test on held-out episodes of the training distribution (simulator seeds\n"
     "                      1000..) instead of the test split's unseen variation: a diagnostic\n";
 
+// Long by design: a flat list of the command's flags, each checked where it is read.
 absl::Status Experiment(Args& a) {
   const bool quick = a.Bool("quick");
   const bool tiny = a.Bool("tiny");
