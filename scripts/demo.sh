@@ -7,7 +7,7 @@
 #   decision path, one diagnosed-and-intervened wrong decision, audit summary).
 #
 #   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo]
-#                   [--encoder-onnx MODEL.onnx [--onnx-pooling pyramid|global|flatten]]
+#                   [--encoder-onnx MODEL.onnx [--onnx-pooling pyramid|global|flatten] [--onnx-input-size N]]
 #
 # Without --encoder-onnx the embedded classic encoder (no weights) reads the frames; with it,
 # a pretrained ONNX CNN (e.g. ../shared/models/mobilenetv2-12-int8.onnx, or a ResNet-18 from
@@ -22,6 +22,7 @@ quick=0
 out=out/demo
 onnx=""
 pooling=""
+input_size=""
 train_flags=()
 while [[ $# -gt 0 ]]; do
   case $1 in
@@ -33,6 +34,7 @@ while [[ $# -gt 0 ]]; do
       [[ $# -ge 2 && -f $2 ]] || { echo "demo.sh: --encoder-onnx needs an existing .onnx file, got '${2:-}'" >&2; exit 2; }
       onnx=$(realpath "$2"); shift 2 ;;
     --onnx-pooling) pooling=$2; shift 2 ;;
+    --onnx-input-size) input_size=$2; shift 2 ;;
     --train-flags) train_flags=($2); shift 2 ;;  # extra ctree train flags (diagnostics), e.g. "--weight-decay 0.1"
     -h|--help) sed -n 2,16p "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
@@ -103,6 +105,7 @@ for task in "${tasks[@]}"; do
   if [[ -n $onnx ]]; then
     enc=(--encoder onnx --onnx-model "$onnx")
     [[ -n $pooling ]] && enc+=(--onnx-pooling "$pooling")
+    [[ -n $input_size ]] && enc+=(--onnx-input-size "$input_size")
     echo "== $task: training over RPC (encoder: pretrained ONNX $onnx, pyramid-pooled last feature map)"
   else
     echo "== $task: training over RPC (encoder: the embedded classic encoder, no pretrained weights;"

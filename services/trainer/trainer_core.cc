@@ -65,6 +65,15 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
         absl::StrCat("unknown encoder ", req.encoder(), " (ENCODER_KIND_CLASSIC or ENCODER_KIND_ONNX)"));
   if (req.encoder() == v1::ENCODER_KIND_ONNX && req.onnx_model_path().empty())
     return absl::InvalidArgumentError("encoder ENCODER_KIND_ONNX needs onnx_model_path");
+  const bool onnx_sides = req.onnx_input_size() != 0 || req.onnx_extra_input_sizes_size() > 0;
+  if (onnx_sides && req.encoder() != v1::ENCODER_KIND_ONNX)
+    return absl::InvalidArgumentError("onnx_input_size and onnx_extra_input_sizes are for encoder ENCODER_KIND_ONNX");
+  if (req.onnx_input_size() != 0 && (req.onnx_input_size() < 8 || req.onnx_input_size() > 4096))
+    return absl::InvalidArgumentError(
+        absl::StrCat("onnx_input_size must be 0 (the default) or in [8, 4096], got ", req.onnx_input_size()));
+  for (const int side : req.onnx_extra_input_sizes())
+    if (side < 8 || side > 4096)
+      return absl::InvalidArgumentError(absl::StrCat("onnx_extra_input_sizes must each be in [8, 4096], got ", side));
   if (req.steps() < 0) return absl::InvalidArgumentError("steps must be >= 0");
   if (!(req.weight_decay() >= 0) || !std::isfinite(req.weight_decay()))
     return absl::InvalidArgumentError(absl::StrCat("weight_decay must be a finite number >= 0, got ", req.weight_decay()));
@@ -323,6 +332,8 @@ absl::StatusOr<encoder::EncoderSpec> EncoderSpecOf(const v1::StartTrainingReques
   spec.kind = EncoderKindName(req.encoder());
   spec.model_path = req.onnx_model_path();
   spec.output_layer = req.onnx_output_layer();
+  spec.input_size = req.onnx_input_size();
+  spec.extra_input_sizes.assign(req.onnx_extra_input_sizes().begin(), req.onnx_extra_input_sizes().end());
   if (!req.onnx_pooling().empty()) {
     ASSIGN_OR_RETURN(spec.pooling, encoder::ParsePooling(req.onnx_pooling()));
   }

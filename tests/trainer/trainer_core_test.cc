@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <mutex>
 #include <thread>
 
@@ -94,6 +95,35 @@ TEST(TrainerEngine, KeptJobsAreBounded) {
   EXPECT_EQ(kept->state(), v1::JOB_STATE_FAILED);
   EXPECT_THAT(kept->error(), HasSubstr("no concept set"));
   engine.Stop();
+}
+
+// The encoder's options are checked when the job is asked for, each refusal naming its field.
+TEST(TrainerEngine, RefusesEncoderOptionsThatCannotBuildAnEncoder) {
+  GatedBackend backend;
+  backend.Open();
+  TrainerEngine engine(backend.Make());
+  auto refused = [&](const std::function<void(v1::StartTrainingRequest*)>& change) {
+    v1::StartTrainingRequest r = Request();
+    change(&r);
+    auto job = engine.Start(r);
+    EXPECT_EQ(job.status().code(), absl::StatusCode::kInvalidArgument) << r.DebugString();
+    return std::string(job.status().message());
+  };
+  EXPECT_THAT(refused([](auto* r) { r->set_onnx_input_size(448); }), HasSubstr("are for encoder ENCODER_KIND_ONNX"));
+  EXPECT_THAT(refused([](auto* r) {
+                r->set_encoder(v1::ENCODER_KIND_ONNX);
+                r->set_onnx_model_path("m.onnx");
+                r->set_onnx_input_size(5000);
+              }),
+              HasSubstr("onnx_input_size must be 0 (the default) or in [8, 4096], got 5000"));
+  EXPECT_THAT(refused([](auto* r) {
+                r->set_encoder(v1::ENCODER_KIND_ONNX);
+                r->set_onnx_model_path("m.onnx");
+                r->add_onnx_extra_input_sizes(4);
+              }),
+              HasSubstr("onnx_extra_input_sizes must each be in [8, 4096], got 4"));
+  EXPECT_THAT(refused([](auto* r) { r->set_encoder(v1::ENCODER_KIND_ONNX); }), HasSubstr("needs onnx_model_path"));
+  EXPECT_THAT(refused([](auto* r) { r->set_encoder(static_cast<v1::EncoderKind>(9)); }), HasSubstr("unknown encoder 9"));
 }
 
 }  // namespace

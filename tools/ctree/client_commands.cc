@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
 #include "common/sim/task.h"
 #include "common/sim/task_proto.h"
@@ -227,6 +228,16 @@ absl::Status Train(Args& a) {
   req.set_onnx_model_path(a.Get("onnx-model", ""));
   req.set_onnx_output_layer(a.Get("onnx-output-layer", ""));
   req.set_onnx_pooling(a.Get("onnx-pooling", ""));
+  ASSIGN_OR_RETURN(const int input_size, a.Int("onnx-input-size", 0));
+  if (input_size < 0) return absl::InvalidArgumentError(absl::StrCat("--onnx-input-size must be >= 0, got ", input_size));
+  req.set_onnx_input_size(input_size);
+  for (const absl::string_view side : absl::StrSplit(a.Get("onnx-extra-input-sizes", ""), ',', absl::SkipEmpty())) {
+    int v = 0;
+    if (!absl::SimpleAtoi(side, &v) || v <= 0)
+      return absl::InvalidArgumentError(
+          absl::StrCat("--onnx-extra-input-sizes: '", side, "' is not a positive number of pixels"));
+    req.add_onnx_extra_input_sizes(v);
+  }
   for (const char* name : {"weight-decay", "label-smoothing"}) {
     if (!a.Has(name)) continue;
     ASSIGN_OR_RETURN(double v, a.Double(name, 0.0));
@@ -510,7 +521,8 @@ std::vector<Command> ClientCommands() {
        std::string("usage: ctree store import DIR [DIR ...] [--episode-id ID] [--robot R]\n") + kAddr, {}, StoreImport},
       {"train", "", "train a model over RPC, with a progress bar",
        std::string("usage: ctree train --task T [--lambda L] [--max-depth D] [--no-history] [--seed 0] [--steps 1000]\n"
-                   "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]]\n"
+                   "                   [--encoder classic|onnx --onnx-model PATH [--onnx-pooling pyramid|global|flatten]\n"
+                   "                    [--onnx-input-size N] [--onnx-extra-input-sizes N,...]]\n"
                    "                   [--decision-concepts choose|held-out|in-sample]\n"
                    "                   [--weight-decay 0] [--label-smoothing 0] [--episode ID ...] [--annotator sim-vlm]\n"
                    "                   [--activate] [--no-wait]\n"
