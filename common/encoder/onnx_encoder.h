@@ -48,7 +48,11 @@
 
 namespace concepttree::encoder {
 
+// The side an ONNX model reads when EncoderSpec::input_size is 0.
 inline constexpr int kOnnxDefaultInputSize = 224;
+// The side of a model file whose EncoderInfo.input_size is 0: such files were written when
+// the default was 224 and did not record it.
+inline constexpr int kOnnxInputSizeOfUnrecordedModels = 224;
 
 // Channel means of a C x H x W map (row-major planes): the whole map, then with `pyramid`
 // the 4 cells of a 2x2 grid and the 9 of a 3x3 grid, row by row; each part C values.

@@ -1,6 +1,7 @@
 #include "common/pipeline/frames.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/encoder/onnx_encoder.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::pipeline {
@@ -44,7 +45,7 @@ absl::StatusOr<std::unique_ptr<encoder::Encoder>> EncoderForModel(const v1::Enco
   } else {
     spec.kind = "onnx";
     spec.model_path = info.model_path();
-    spec.input_size = info.input_size();
+    spec.input_size = info.input_size() != 0 ? info.input_size() : encoder::kOnnxInputSizeOfUnrecordedModels;
     spec.extra_input_sizes.assign(info.extra_input_sizes().begin(), info.extra_input_sizes().end());
     spec.output_layer = info.output_layer();
     if (!info.pooling().empty()) {
@@ -69,7 +70,8 @@ v1::EncoderInfo DescribeEncoder(const encoder::Encoder& enc, const encoder::Enco
   info.set_dim(enc.dim());
   if (spec.kind == encoder::kOnnxKind) {
     info.set_model_path(spec.model_path);
-    info.set_input_size(spec.input_size);
+    // The resolved side, so a later change of the default does not change this model's encoder.
+    info.set_input_size(spec.input_size != 0 ? spec.input_size : encoder::kOnnxDefaultInputSize);
     for (const int side : spec.extra_input_sizes) info.add_extra_input_sizes(side);
     info.set_output_layer(enc.output_layer());
     info.set_pooling(std::string(encoder::PoolingName(spec.pooling)));

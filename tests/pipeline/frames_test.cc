@@ -4,6 +4,9 @@
 // anything that changes the features is refused.
 #include "common/pipeline/frames.h"
 
+#include "absl/strings/str_cat.h"
+#include "common/encoder/onnx_encoder.h"
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/encoder/test_models.h"
@@ -52,6 +55,26 @@ TEST(EncoderRecord, OnnxAtTwoScalesRoundTrips) {
   auto refused = EncoderForModel(one_scale);
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(refused.status().message(), HasSubstr("retrain the model"));
+}
+
+// The default side is recorded as the number it resolved to, so a model keeps its encoder when
+// the default changes; a record without a side (files from before) reads at 224.
+TEST(EncoderRecord, TheDefaultSideIsRecordedAndAnUnrecordedSideIs224) {
+  absl::StatusOr<std::string> path = encoder::testing_models::Make("tiny_conv");
+  ASSERT_TRUE(path.ok()) << path.status();
+  encoder::EncoderSpec spec;
+  spec.kind = "onnx";
+  spec.model_path = *path;
+  auto enc = encoder::CreateEncoder(spec);
+  ASSERT_TRUE(enc.ok()) << enc.status();
+  const v1::EncoderInfo info = DescribeEncoder(**enc, spec);
+  EXPECT_EQ(info.input_size(), encoder::kOnnxDefaultInputSize);
+  v1::EncoderInfo unrecorded = info;
+  unrecorded.set_input_size(0);
+  unrecorded.clear_version();
+  auto back = EncoderForModel(unrecorded);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_THAT((*back)->version(), HasSubstr(absl::StrCat("input=", encoder::kOnnxInputSizeOfUnrecordedModels, ";")));
 }
 
 }  // namespace
