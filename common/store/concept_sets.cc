@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/store/store.h"
 #include "common/store/store_internal.h"
+#include "common/util/identifier.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::store {
@@ -16,14 +17,14 @@ using internal::Q;
 namespace {
 
 absl::Status ValidateConceptSet(const v1::ConceptSet& in) {
-  if (in.task().empty()) return absl::InvalidArgumentError("concept_set.task is empty");
+  RETURN_IF_ERROR(util::CheckIdentifier("concept_set.task", in.task()));
   if (in.version() < 0)
     return absl::InvalidArgumentError(absl::StrCat("concept_set.version must be >= 0 (0 = next), got ", in.version()));
   if (in.concepts_size() == 0) return absl::InvalidArgumentError("concept_set.concepts is empty");
   std::set<std::string> names;
   for (int i = 0; i < in.concepts_size(); ++i) {
     const std::string& n = in.concepts(i).name();
-    if (n.empty()) return absl::InvalidArgumentError(absl::StrCat("concept_set.concepts[", i, "].name is empty"));
+    RETURN_IF_ERROR(util::CheckIdentifier(absl::StrCat("concept_set.concepts[", i, "].name"), n));
     if (!names.insert(n).second)
       return absl::InvalidArgumentError(absl::StrCat("concept_set.concepts[", i, "].name ", Q(n), " appears twice"));
   }
@@ -37,7 +38,7 @@ absl::Status ValidateTaskAndVersion(const std::string& task, int version) {
 }
 
 absl::Status ValidateSkillLibrary(const v1::SkillLibrary& lib) {
-  if (lib.task().empty()) return absl::InvalidArgumentError("skill_library.task is empty");
+  RETURN_IF_ERROR(util::CheckIdentifier("skill_library.task", lib.task()));
   if (lib.skills_size() == 0) return absl::InvalidArgumentError("skill_library.skills is empty");
   std::set<std::string> names;
   for (int i = 0; i < lib.skills_size(); ++i) {

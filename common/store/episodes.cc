@@ -11,6 +11,7 @@
 #include "common/store/store.h"
 #include "common/store/store_internal.h"
 #include "common/util/csv.h"
+#include "common/util/identifier.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::store {
@@ -109,8 +110,11 @@ absl::Status ValidateFrame(const v1::Frame& f) {
 }
 
 absl::Status ValidateEpisode(const v1::Episode& e) {
-  if (e.episode_id().empty()) return absl::InvalidArgumentError("episode.episode_id is empty");
-  if (e.task().empty()) return absl::InvalidArgumentError("episode.task is empty");
+  // Ids travel into logs, reports and CLI tables: the identifier rule (common/util/identifier.h).
+  RETURN_IF_ERROR(util::CheckIdentifier("episode.episode_id", e.episode_id()));
+  RETURN_IF_ERROR(util::CheckIdentifier("episode.task", e.task()));
+  if (!e.split().empty()) RETURN_IF_ERROR(util::CheckIdentifier("episode.split", e.split()));
+  if (!e.robot_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("episode.robot_id", e.robot_id()));
   for (int i = 0; i < e.steps_size(); ++i) {
     const v1::EpisodeStep& s = e.steps(i);
     if (s.index() != i)
