@@ -48,8 +48,13 @@
 
 namespace concepttree::encoder {
 
-// The side an ONNX model reads when EncoderSpec::input_size is 0.
-inline constexpr int kOnnxDefaultInputSize = 224;
+// The side an ONNX model reads when EncoderSpec::input_size is 0. 448, twice the nominal 224
+// of ImageNet CNNs: measured on the full protocol with MobileNetV2 (docs/RESULTS.md item 8),
+// the finer last map (14x14) reads the small objects and liquids the 7x7 one misses —
+// ConceptTree with history +29 / -2 / +12 / +3 points on Fruits-Snacks / Heat-Bread / Cola /
+// Coffee (Heat-Bread within its seed spread) — at four times the encoding cost. A model with
+// a fixed 224 input needs --onnx-input-size 224.
+inline constexpr int kOnnxDefaultInputSize = 448;
 // The side of a model file whose EncoderInfo.input_size is 0: such files were written when
 // the default was 224 and did not record it.
 inline constexpr int kOnnxInputSizeOfUnrecordedModels = 224;

@@ -437,6 +437,9 @@ TEST_F(OnnxEncoderTest, RealMobileNetV2Int8Features) {
   EncoderSpec spec;
   spec.kind = "onnx";
   spec.model_path = path;
+  // The model's nominal side: the int8 pooled codes agree with the float map to within one
+  // quantisation step there (at 448 the quantised average drifts further, 0.074).
+  spec.input_size = 224;
   spec.output_layer = "onnx_node!Reshape_103";
 
   // Without a scale the int8 codes are refused, with a pointer to a float layer.
@@ -510,6 +513,11 @@ TEST_F(OnnxEncoderTest, RealMobileNetV2Int8Features) {
   EncoderSpec auto_spec;
   auto_spec.kind = "onnx";
   auto_spec.model_path = path;
+  auto at_default_side = CreateOrDie(auto_spec);
+  ASSERT_NE(at_default_side, nullptr);
+  EXPECT_EQ(at_default_side->input_size(), kOnnxDefaultInputSize);
+  EXPECT_EQ(at_default_side->dim(), 14 * 1280);
+  auto_spec.input_size = 224;  // the side of the float reference above
   auto pyramid = CreateOrDie(auto_spec);
   ASSERT_NE(pyramid, nullptr);
   EXPECT_EQ(pyramid->output_layer(), "onnx_node!627_DequantizeLinear");

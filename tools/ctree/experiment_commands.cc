@@ -51,7 +51,7 @@ constexpr char kUsage[] =
     "  --window-frames N   train on the first N frames of each window only (diagnostic; paper: 50)\n"
     "  --concept-steps S   Adam steps of every concept layer\n"
     "  --encoder onnx      an ONNX image model instead of the classic encoder:\n"
-    "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 224]\n"
+    "                      --onnx-model PATH [--onnx-output-layer NAME] [--onnx-input-size 448]\n"
     "                      [--onnx-extra-input-sizes 448[,...]] (more scales, features appended)\n"
     "                      (default: the last 4-D feature map, pooled as a 1x1 + 2x2 + 3x3 pyramid;\n"
     "                      --onnx-pooling global for channel means only)\n"
