@@ -428,6 +428,7 @@ TEST_F(OnnxEncoderTest, FoldedIdentityModelLoadsInOpenCv) {
 constexpr float kMobileNetReshapeScale = 0.019110054f;
 constexpr int kMobileNetReshapeZeroPoint = -128;
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(OnnxEncoderTest, RealMobileNetV2Int8Features) {
   const std::string path = testing_models::SharedDir() + "/models/mobilenetv2-12-int8.onnx";
   if (!std::filesystem::exists(path)) {

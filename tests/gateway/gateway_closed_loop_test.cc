@@ -227,6 +227,7 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
   EXPECT_THAT(out, HasSubstr("--skill"));
 }
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
   // JPEG frames on the wire, as a real camera sends them; no policy involved.
   StartController("panda-rec", "none", 0, "jpeg");

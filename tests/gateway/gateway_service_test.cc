@@ -205,6 +205,7 @@ TEST_F(GatewayService, ASilentControllerIsMarkedLostAndItsStreamEnds) {
   EXPECT_FALSE(Connected("quiet"));
 }
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(GatewayService, EStopLatchesUntilReset) {
   FakeRobot robot;
   robot.execute_ms = 60000;  // the first skill runs until stopped

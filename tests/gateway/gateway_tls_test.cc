@@ -68,6 +68,7 @@ TEST_F(ClosedLoopOverTls, AnEvaluationEpisodeRunsWithEveryPeerAuthenticated) {
   }
 }
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(ClosedLoopOverTls, RolesHoldOnTheRealStackAndARefusalChangesNothing) {
   const int episodes = StoredEpisodes();
   // A viewer lists robots but neither runs an episode nor stops the arm.

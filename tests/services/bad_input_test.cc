@@ -182,10 +182,8 @@ struct Service {
   const pb::ServiceDescriptor* descriptor;
 };
 
-TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
-  auto stack = testing::LocalStack::Start({"store", "concept", "policy", "ingest", "trainer", "gateway"});
-  ASSERT_TRUE(stack.ok()) << stack.status();
-  // Each file's service, reached through one of its messages (which links the file in).
+// The six services, each reached through one of its file's messages (which links the file in).
+std::vector<Service> StackServices() {
   std::vector<Service> services;
   for (const auto& [name, file] : std::vector<std::pair<std::string, const pb::FileDescriptor*>>{
            {"store", v1::ListConceptSetsRequest::descriptor()->file()},
@@ -194,9 +192,32 @@ TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
            {"ingest", v1::GetLatestFrameRequest::descriptor()->file()},
            {"trainer", v1::StartTrainingRequest::descriptor()->file()},
            {"gateway", v1::RunEpisodeRequest::descriptor()->file()}}) {
-    ASSERT_EQ(file->service_count(), 1) << file->name();
-    services.push_back({name, file->service(0)});
+    EXPECT_EQ(file->service_count(), 1) << file->name();
+    if (file->service_count() == 1) services.push_back({name, file->service(0)});
   }
+  return services;
+}
+
+// The corpus for one RPC: the empty message, each mutation at the top level and two levels
+// deep, and bytes that are not a protobuf.
+std::vector<std::pair<std::string, std::string>> HostileRequests(const pb::MethodDescriptor* method) {
+  const pb::Message* prototype = pb::MessageFactory::generated_factory()->GetPrototype(method->input_type());
+  std::vector<std::pair<std::string, std::string>> requests = {{"empty", ""}};
+  for (const Mutation& mu : Mutations())
+    for (int depth : {0, 2}) {
+      std::unique_ptr<pb::Message> m(prototype->New());
+      Fill(m.get(), mu, depth);
+      requests.emplace_back(mu.name + (depth ? ", nested" : ""), m->SerializeAsString());
+    }
+  requests.emplace_back("not a protobuf", std::string("\x0a\xff\xff\xff\xff\x0f garbage", 16));
+  return requests;
+}
+
+TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
+  auto stack = testing::LocalStack::Start({"store", "concept", "policy", "ingest", "trainer", "gateway"});
+  ASSERT_TRUE(stack.ok()) << stack.status();
+  const std::vector<Service> services = StackServices();
+  ASSERT_EQ(services.size(), 6u);
   // Something stored before the corpus runs.
   auto store = v1::StoreService::NewStub(MakeChannel((*stack)->Address("store")));
   {
@@ -217,15 +238,7 @@ TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
     for (int i = 0; i < svc.descriptor->method_count(); ++i) {
       const pb::MethodDescriptor* method = svc.descriptor->method(i);
       const std::string path = "/" + svc.descriptor->full_name() + "/" + method->name();
-      const pb::Message* prototype = pb::MessageFactory::generated_factory()->GetPrototype(method->input_type());
-      std::vector<std::pair<std::string, std::string>> requests = {{"empty", ""}};
-      for (const Mutation& mu : Mutations())
-        for (int depth : {0, 2}) {
-          std::unique_ptr<pb::Message> m(prototype->New());
-          Fill(m.get(), mu, depth);
-          requests.emplace_back(mu.name + (depth ? ", nested" : ""), m->SerializeAsString());
-        }
-      requests.emplace_back("not a protobuf", std::string("\x0a\xff\xff\xff\xff\x0f garbage", 16));
+      const auto requests = HostileRequests(method);
       for (const auto& [what, bytes] : requests) {
         const grpc::Status s = CallAny(channel, path, bytes, waits.count(method->name()) ? 1500 : 10000);
         ++cases;

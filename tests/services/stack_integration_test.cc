@@ -61,6 +61,7 @@ v1::TrainingJob WatchToEnd(v1::TrainerService::Stub* trainer, const std::string&
   return last;
 }
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(StackIntegration, WholePath) {
   auto store = v1::StoreService::NewStub(MakeChannel(stack_->Address("store")));
   auto trainer = v1::TrainerService::NewStub(MakeChannel(stack_->Address("trainer")));

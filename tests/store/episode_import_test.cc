@@ -67,6 +67,7 @@ class EpisodeImportTest : public ::testing::TestWithParam<bool> {
 INSTANTIATE_TEST_SUITE_P(MemoryAndFile, EpisodeImportTest, ::testing::Values(false, true),
                          [](const ::testing::TestParamInfo<bool>& p) { return p.param ? "File" : "Memory"; });
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_P(EpisodeImportTest, ImportsEpisodeFramesLabelsAndTruth) {
   const sim::TaskSpec& spec = sim::GetTask("fruits-snacks");
   const auto ep_dir = dir_.path() / "episodes" / "train_000";

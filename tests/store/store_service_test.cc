@@ -60,6 +60,7 @@ class StoreServiceTest : public ::testing::Test {
   std::unique_ptr<v1::StoreService::Stub> stub_;
 };
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
   v1::PutConceptSetRequest pcs;
   pcs.mutable_concept_set()->set_task("fruits-snacks");
@@ -188,6 +189,7 @@ TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &again).error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
+// Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   v1::PutModelRequest pm;
   *pm.mutable_model() = SampleModel();
