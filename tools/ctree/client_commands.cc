@@ -259,8 +259,11 @@ absl::Status Train(Args& a) {
   std::fprintf(stderr, "job %s started\n", job.job_id().c_str());
   FILE* info = no_wait ? stderr : stdout;  // --no-wait prints only the job id on stdout
   if (req.encoder() == v1::ENCODER_KIND_ONNX) {
-    std::fprintf(info, "encoder: pretrained ONNX model %s (%s)\n", req.onnx_model_path().c_str(),
-                req.onnx_output_layer().empty() ? "last 4-D feature map, pyramid-pooled" : req.onnx_output_layer().c_str());
+    const std::string side = req.onnx_input_size() > 0 ? absl::StrCat(req.onnx_input_size(), "x", req.onnx_input_size())
+                                                       : std::string("the encoder's default side");
+    std::fprintf(info, "encoder: pretrained ONNX model %s (%s, read at %s)\n", req.onnx_model_path().c_str(),
+                req.onnx_output_layer().empty() ? "last 4-D feature map, pyramid-pooled" : req.onnx_output_layer().c_str(),
+                side.c_str());
   } else {
     std::fprintf(info, "encoder: the embedded classic encoder (no pretrained weights). For the pretrained path pass\n"
                 "  --encoder onnx --onnx-model MODEL.onnx (e.g. a ResNet-18 from scripts/export_resnet18.py)\n");
