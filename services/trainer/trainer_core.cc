@@ -68,6 +68,13 @@ absl::StatusOr<v1::TrainingJob> TrainerEngine::Start(const v1::StartTrainingRequ
   const bool onnx_sides = req.onnx_input_size() != 0 || req.onnx_extra_input_sizes_size() > 0;
   if (onnx_sides && req.encoder() != v1::ENCODER_KIND_ONNX)
     return absl::InvalidArgumentError("onnx_input_size and onnx_extra_input_sizes are for encoder ENCODER_KIND_ONNX");
+  // An old client's string encoder (field 7) arrives as an unknown field: refuse rather than
+  // train the classic encoder beside a model path it was never meant to ignore.
+  if (req.encoder() != v1::ENCODER_KIND_ONNX &&
+      (!req.onnx_model_path().empty() || !req.onnx_output_layer().empty() || !req.onnx_pooling().empty()))
+    return absl::InvalidArgumentError(
+        "onnx_model_path, onnx_output_layer and onnx_pooling are for encoder ENCODER_KIND_ONNX; the encoder is "
+        "unset or classic");
   if (req.onnx_input_size() != 0 && (req.onnx_input_size() < 8 || req.onnx_input_size() > 4096))
     return absl::InvalidArgumentError(
         absl::StrCat("onnx_input_size must be 0 (the default) or in [8, 4096], got ", req.onnx_input_size()));

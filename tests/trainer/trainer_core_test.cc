@@ -123,6 +123,8 @@ TEST(TrainerEngine, RefusesEncoderOptionsThatCannotBuildAnEncoder) {
               }),
               HasSubstr("onnx_extra_input_sizes must each be in [8, 4096], got 4"));
   EXPECT_THAT(refused([](auto* r) { r->set_encoder(v1::ENCODER_KIND_ONNX); }), HasSubstr("needs onnx_model_path"));
+  EXPECT_THAT(refused([](auto* r) { r->set_onnx_model_path("m.onnx"); }),
+              HasSubstr("are for encoder ENCODER_KIND_ONNX; the encoder is unset or classic"));
   EXPECT_THAT(refused([](auto* r) { r->set_encoder(static_cast<v1::EncoderKind>(9)); }), HasSubstr("unknown encoder 9"));
 }
 
