@@ -78,6 +78,11 @@ def page():
         "docs/SECURITY.md); a role not listed gets `PERMISSION_DENIED`. Ports and who calls whom:",
         "`services/common/service_catalog.h`.",
         "",
+        "Shape: every RPC `Foo` takes its own `FooRequest` and returns its own `FooResponse`",
+        "(streamed or not), and RPC names are unique across the services; the records they carry",
+        "(`Frame`, `Decision`, `Episode`, `EpisodeReport`, …, in `common.proto` and `records.proto`)",
+        "are fields of those messages. `ctest -R proto_shape` holds the rule.",
+        "",
     ]
     for name, file, rpcs in parse_services():
         out += [f"## {name} (`{file}`)", "", "| RPC | request → response | roles | what it does |", "|---|---|---|---|"]

@@ -19,7 +19,6 @@ add_library(ct_store
   labels_features.cc
   models.cc
   schema.cc
-  sha256.cc
   store.cc
   store_internal.cc)
 target_link_libraries(ct_store

@@ -1,4 +1,4 @@
-// Store::Audit: decisions matching every set field of an AuditRequest, ordered by
+// Store::Audit: decisions matching every set member of an AuditQuery, ordered by
 // (time, decision_id), in pages read with keyset pagination. The store mutex is held while
 // a page is read and released before the caller's callback runs.
 #include <algorithm>
@@ -25,20 +25,6 @@ namespace {
 constexpr int kDefaultAuditPageSize = 100;
 constexpr int kMaxAuditPageSize = 1000;
 
-absl::Status ValidateAuditFilter(const v1::AuditRequest& f) {
-  if (f.page_size() < 0)
-    return absl::InvalidArgumentError(absl::StrCat("audit.page_size must be >= 0 (0 = 100), got ", f.page_size()));
-  if (f.limit() < 0)
-    return absl::InvalidArgumentError(absl::StrCat("audit.limit must be >= 0 (0 = no limit), got ", f.limit()));
-  if (!v1::InterventionFilter_IsValid(f.intervened()))
-    return absl::InvalidArgumentError(absl::StrCat(
-        "audit.intervened must be INTERVENTION_FILTER_ANY (0), _INTERVENED (1) or _NOT_INTERVENED (2), got ",
-        f.intervened()));
-  if (f.has_since() && f.has_until() && ToNs(f.since()) > ToNs(f.until()))
-    return absl::InvalidArgumentError("audit.since is after audit.until");
-  return absl::OkStatus();
-}
-
 // The filter as SQL. Filters become numbered parameters ?1..?N; the keyset cursor and the
 // limit follow.
 struct AuditSql {
@@ -47,26 +33,26 @@ struct AuditSql {
   std::vector<std::variant<int64_t, std::string>> binds;  // ?1..?N
 };
 
-AuditSql BuildAuditSql(const v1::AuditRequest& f) {
+AuditSql BuildAuditSql(const AuditQuery& f) {
   AuditSql out;
   std::string where = " WHERE 1 = 1";
   auto add = [&](const char* clause, std::variant<int64_t, std::string> value, const char* close = "") {
     out.binds.push_back(std::move(value));
     absl::StrAppend(&where, " AND ", clause, "?", out.binds.size(), close);
   };
-  if (!f.episode_id().empty()) add("d.episode_id = ", f.episode_id());
-  if (!f.robot_id().empty()) add("d.robot_id = ", f.robot_id());
-  if (f.has_since()) add("d.time_ns >= ", ToNs(f.since()));
-  if (f.has_until()) add("d.time_ns < ", ToNs(f.until()));
-  if (!f.model_version().empty()) add("d.model_version = ", f.model_version());
-  if (!f.predicted_skill().empty()) add("d.skill = ", f.predicted_skill());
-  if (!f.expected_skill().empty()) add("d.expected_skill = ", f.expected_skill());
-  if (f.mismatch_only()) absl::StrAppend(&where, " AND d.expected_skill <> '' AND d.expected_skill <> d.skill");
-  if (!f.concept_on_path().empty())
+  if (!f.episode_id.empty()) add("d.episode_id = ", f.episode_id);
+  if (!f.robot_id.empty()) add("d.robot_id = ", f.robot_id);
+  if (f.since_ns) add("d.time_ns >= ", *f.since_ns);
+  if (f.until_ns) add("d.time_ns < ", *f.until_ns);
+  if (!f.model_version.empty()) add("d.model_version = ", f.model_version);
+  if (!f.predicted_skill.empty()) add("d.skill = ", f.predicted_skill);
+  if (!f.expected_skill.empty()) add("d.expected_skill = ", f.expected_skill);
+  if (f.mismatch_only) absl::StrAppend(&where, " AND d.expected_skill <> '' AND d.expected_skill <> d.skill");
+  if (!f.concept_on_path.empty())
     add("EXISTS (SELECT 1 FROM decision_path_concepts p WHERE p.decision_id = d.decision_id AND p.concept_name = ",
-        f.concept_on_path(), ")");
-  if (f.intervened() == v1::INTERVENTION_FILTER_INTERVENED) absl::StrAppend(&where, " AND EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
-  if (f.intervened() == v1::INTERVENTION_FILTER_NOT_INTERVENED)
+        f.concept_on_path, ")");
+  if (f.intervened == AuditQuery::Intervened::kYes) absl::StrAppend(&where, " AND EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
+  if (f.intervened == AuditQuery::Intervened::kNo)
     absl::StrAppend(&where, " AND NOT EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)");
   const int n = static_cast<int>(out.binds.size());
   out.first = absl::StrCat("SELECT ", kDecisionColumns, " FROM decisions d", where,
@@ -87,7 +73,7 @@ struct AuditCursor {
 // Reads up to `want` decisions (with their leaf distributions) of page `page` into `out`;
 // `more` tells whether further decisions match. Runs with the store mutex held.
 absl::Status ReadAuditPage(Database& db, const AuditSql& sql, int page, const AuditCursor& cursor, int64_t want,
-                           v1::AuditPage* out, bool* more) {
+                           AuditPage* out, bool* more) {
   const int n = static_cast<int>(sql.binds.size());
   ASSIGN_OR_RETURN(Statement q, db.Prepare(page == 0 ? sql.first : sql.next));
   for (int i = 0; i < n; ++i) {
@@ -108,40 +94,50 @@ absl::Status ReadAuditPage(Database& db, const AuditSql& sql, int page, const Au
   while (true) {
     ASSIGN_OR_RETURN(bool row, q.Step());
     if (!row) break;
-    if (out->decisions_size() == want) {
+    if (static_cast<int64_t>(out->decisions.size()) == want) {
       *more = true;
       break;
     }
-    ASSIGN_OR_RETURN(*out->add_decisions(), DecisionFromRow(q));
+    ASSIGN_OR_RETURN(out->decisions.emplace_back(), DecisionFromRow(q));
   }
   q.Reset();
-  for (v1::Decision& d : *out->mutable_decisions()) RETURN_IF_ERROR(FillLeafDistribution(db, &d));
+  for (v1::Decision& d : out->decisions) RETURN_IF_ERROR(FillLeafDistribution(db, &d));
   return absl::OkStatus();
 }
 
 }  // namespace
 
-absl::Status Store::Audit(const v1::AuditRequest& f, const std::function<absl::Status(const v1::AuditPage&)>& on_page) {
-  RETURN_IF_ERROR(ValidateAuditFilter(f));
-  const int page_size = f.page_size() == 0 ? kDefaultAuditPageSize : std::min(f.page_size(), kMaxAuditPageSize);
+absl::Status ValidateAuditQuery(const AuditQuery& q) {
+  if (q.page_size < 0)
+    return absl::InvalidArgumentError(absl::StrCat("audit.page_size must be >= 0 (0 = 100), got ", q.page_size));
+  if (q.limit < 0)
+    return absl::InvalidArgumentError(absl::StrCat("audit.limit must be >= 0 (0 = no limit), got ", q.limit));
+  if (q.since_ns && q.until_ns && *q.since_ns > *q.until_ns)
+    return absl::InvalidArgumentError("audit.since is after audit.until");
+  return absl::OkStatus();
+}
+
+absl::Status Store::Audit(const AuditQuery& f, const std::function<absl::Status(const AuditPage&)>& on_page) {
+  RETURN_IF_ERROR(ValidateAuditQuery(f));
+  const int page_size = f.page_size == 0 ? kDefaultAuditPageSize : std::min(f.page_size, kMaxAuditPageSize);
   const AuditSql sql = BuildAuditSql(f);
   int64_t total = 0;
   AuditCursor cursor;
   for (int page = 0;; ++page) {
     int64_t want = page_size;
-    if (f.limit() > 0) want = std::min<int64_t>(want, f.limit() - total);
-    v1::AuditPage out;
-    out.set_page(page);
+    if (f.limit > 0) want = std::min<int64_t>(want, f.limit - total);
+    AuditPage out;
+    out.page = page;
     bool more = false;
     {
       absl::MutexLock lock(&mu_);
       RETURN_IF_ERROR(ReadAuditPage(*db_, sql, page, cursor, want, &out, &more));
     }
-    total += out.decisions_size();
-    const bool last = !more || (f.limit() > 0 && total >= f.limit());
-    out.set_last(last);
-    if (!out.decisions().empty()) {
-      const v1::Decision& tail = out.decisions(out.decisions_size() - 1);
+    total += static_cast<int64_t>(out.decisions.size());
+    const bool last = !more || (f.limit > 0 && total >= f.limit);
+    out.last = last;
+    if (!out.decisions.empty()) {
+      const v1::Decision& tail = out.decisions.back();
       cursor.time_ns = ToNs(tail.time());
       cursor.decision_id = tail.decision_id();
     }

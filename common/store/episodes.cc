@@ -7,7 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/store/frame_files.h"
-#include "common/store/sha256.h"
+#include "common/util/sha256.h"
 #include "common/store/store.h"
 #include "common/store/store_internal.h"
 #include "common/util/csv.h"
@@ -252,7 +252,7 @@ absl::StatusOr<int64_t> Store::InsertFrame(const v1::Frame& f, NewFileSet* new_f
       return absl::FailedPreconditionError(absl::StrCat("frame.episode_id: episode ", Q(f.episode_id()),
                                                         " does not exist; create or import the episode first"));
   }
-  const std::string sha = Sha256Hex(f.image());
+  const std::string sha = util::Sha256Hex(f.image());
   const bool in_db = frames_dir_.empty();
   if (!in_db) {
     const std::string path = FrameFilePath(frames_dir_, sha, f.encoding());
@@ -329,7 +329,7 @@ absl::StatusOr<v1::Frame> Store::ReadFrameRow(const Statement& q, bool with_imag
           absl::StrCat("image of frame ", f.frame_id(), " is missing: ", read.status().message()));
     bytes = *std::move(read);
   }
-  if (static_cast<int64_t>(bytes.size()) != size || Sha256Hex(bytes) != sha)
+  if (static_cast<int64_t>(bytes.size()) != size || util::Sha256Hex(bytes) != sha)
     return absl::DataLossError(absl::StrCat("image of frame ", f.frame_id(), " (", where,
                                             ") does not match its recorded SHA-256 ", sha, "; it was altered"));
   f.set_image(std::move(bytes));

@@ -3,7 +3,7 @@
 // and operator overrides, behind typed methods that take and return the concepttree.v1
 // domain messages (Frame, Episode, Label, Decision, ModelInfo, …) and, where the RPC
 // message is only an envelope, the plain types of store_types.h (FrameQuery, FeatureKey,
-// FrameFeatureVector, FeatureLookup). No gRPC here: services/store/ translates its requests.
+// FrameFeatureVector, FeatureLookup, AuditQuery, AuditPage). No gRPC here: services/store/ translates its requests.
 // docs/STORE.md describes the schema and the error conventions.
 //
 //   StoreOptions opt;
@@ -12,9 +12,8 @@
 //   ASSIGN_OR_RETURN(v1::Episode ep, store->ImportEpisodeDir("/data/ep-0001", "", "panda-1"));
 //   ASSIGN_OR_RETURN(v1::ModelInfo info, store->PutModel(info_in, model_file, /*activate=*/true));
 //   ASSIGN_OR_RETURN(v1::Decision d, store->PutDecision(decision));
-//   v1::AuditRequest q;
-//   q.set_concept_on_path("fridge_door_open");
-//   RETURN_IF_ERROR(store->Audit(q, [](const v1::AuditPage& page) { ...; return absl::OkStatus(); }));
+//   AuditQuery q{.concept_on_path = "fridge_door_open"};
+//   RETURN_IF_ERROR(store->Audit(q, [](const AuditPage& page) { ...; return absl::OkStatus(); }));
 //
 // Durability: every write method commits its transaction before it returns OK, so a caller
 // (the gRPC service) acknowledges only committed data. A failed write leaves nothing behind.
@@ -165,11 +164,11 @@ class Store {
   // from the interventions table.
   absl::StatusOr<v1::Decision> PutDecision(const v1::Decision& decision);
   absl::StatusOr<v1::Decision> GetDecision(const std::string& decision_id);
-  // Decisions matching `filter` (every AuditRequest field), ordered by (time, decision_id),
+  // Decisions matching `filter` (every set member), ordered by (time, decision_id),
   // delivered page by page (page_size default 100, at most 1000; `limit` caps the total).
   // Always at least one page; the final one has last = true. A non-OK status from
   // `on_page` stops the query and is returned.
-  absl::Status Audit(const v1::AuditRequest& filter, const std::function<absl::Status(const v1::AuditPage&)>& on_page);
+  absl::Status Audit(const AuditQuery& filter, const std::function<absl::Status(const AuditPage&)>& on_page);
 
   // --- Interventions and operator overrides (decisions.cc).
   // Stores an intervention on an existing decision (UUID assigned when empty).

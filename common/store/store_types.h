@@ -6,6 +6,9 @@
 //   FrameQuery q{.episode_id = "ep-1", .decision_frames_only = true};
 //   RETURN_IF_ERROR(store->ListFrames(q, [](const v1::Frame& f) { ...; return absl::OkStatus(); }));
 //
+//   AuditQuery audit{.concept_on_path = "fridge_door_open", .mismatch_only = true};
+//   RETURN_IF_ERROR(store->Audit(audit, [](const AuditPage& page) { ...; return absl::OkStatus(); }));
+//
 //   const FeatureKey encoder{.encoder_id = "classic", .encoder_version = "1"};
 //   ASSIGN_OR_RETURN(int stored, store->PutFeatures(encoder, {{.frame_id = 7, .values = {0.5f, 1.0f}}}));
 //   ASSIGN_OR_RETURN(FeatureLookup got, store->GetFeatures(encoder, {7, 8}));   // got.missing_frame_ids = {8}
@@ -20,10 +23,12 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
+#include "concepttree/v1/common.pb.h"
 
 namespace concepttree::store {
 
@@ -65,6 +70,38 @@ struct FeatureLookup {
 
   bool operator==(const FeatureLookup&) const = default;
 };
+
+// Which decisions Audit returns: every set member narrows the result.
+struct AuditQuery {
+  // With or without an operator's intervention.
+  enum class Intervened { kEither, kYes, kNo };
+
+  std::string episode_id{};
+  std::string robot_id{};
+  std::optional<int64_t> since_ns{};  // decisions at or after this time (ns since the epoch)
+  std::optional<int64_t> until_ns{};  // decisions before this time
+  std::string model_version{};
+  std::string predicted_skill{};
+  std::string expected_skill{};
+  bool mismatch_only = false;    // expected skill known and different from the prediction
+  std::string concept_on_path{};  // the path tests this concept (either copy)
+  Intervened intervened = Intervened::kEither;
+  int page_size = 0;  // 0: 100; at most 1000
+  int limit = 0;      // at most this many decisions in all; 0: no limit
+
+  bool operator==(const AuditQuery&) const = default;
+};
+
+// One page of an audit, oldest decision first.
+struct AuditPage {
+  std::vector<v1::Decision> decisions{};
+  int page = 0;       // 0-based
+  bool last = false;  // no page follows
+};
+
+// page_size and limit >= 0, since not after until. Messages name the field as
+// "audit.page_size".
+absl::Status ValidateAuditQuery(const AuditQuery& query);
 
 // episode_id set. Messages name the field as "list_frames.episode_id".
 absl::Status ValidateFrameQuery(const FrameQuery& query);

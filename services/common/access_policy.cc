@@ -28,7 +28,7 @@ const std::vector<ServiceTable> &Tables() {
       {"GatewayService",
        {{"ControllerSession", &kRobot},
         {"GetResult", &kRead},
-        {"GetEpisodeReport", &kRead},
+        {"GetRunReport", &kRead},
         {"WatchEpisode", &kRead},
         {"ListRobots", &kRead},
         {"RunEpisode", &kAct},
@@ -50,7 +50,7 @@ const std::vector<ServiceTable> &Tables() {
         {"Export", &kRead},
         {"Intervene", &kAct},
         {"ResetEpisode", &kWrite},
-        {"ReloadModel", &kWrite}}},
+        {"ReloadTree", &kWrite}}},
       {"StoreService",
        {{"PutConceptSet", &kWrite},
         {"FreezeConceptSet", &kWrite},
@@ -92,8 +92,7 @@ const std::vector<ServiceTable> &Tables() {
         {"WatchJob", &kRead},
         {"CancelJob", &kAct},
         {"GetJob", &kRead},
-        {"ListModels", &kRead},
-        {"Activate", &kAct}}},
+        {"DeployModel", &kAct}}},
   };
   return t;
 }

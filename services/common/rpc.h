@@ -1,15 +1,17 @@
 // Calling another service: one deadline per call, errors as absl::Status naming the call.
 //
 //   auto stub = v1::StoreService::NewStub(MakeChannel(addr));
-//   ASSIGN_OR_RETURN(v1::Decision d,
-//       UnaryCall<v1::Decision>("store.GetDecision", 5000,
-//           [&](grpc::ClientContext* c, v1::Decision* out) { return stub->GetDecision(c, req, out); }));
+//   v1::GetDecisionRequest req;
+//   req.set_decision_id(id);
+//   ASSIGN_OR_RETURN(v1::GetDecisionResponse r,
+//                    Call("store.GetDecision", 5000, *stub, &v1::StoreService::StubInterface::GetDecision, req));
 //
 // Thread-safety: stubs are thread-safe; these helpers are stateless.
 #pragma once
 
 #include <functional>
 #include <string>
+#include <type_traits>
 
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/support/sync_stream.h>
@@ -19,13 +21,17 @@
 
 namespace concepttree::services {
 
-template <typename Resp>
-absl::StatusOr<Resp> UnaryCall(const std::string& what, int deadline_ms,
-                               const std::function<grpc::Status(grpc::ClientContext*, Resp*)>& fn) {
+// One unary call of `method` on `stub` with a deadline of `deadline_ms`; a failure names
+// the call (`what`, e.g. "store.GetDecision"). The request type comes from the method, so a
+// wrong request is a compile error that names it.
+template <typename Stub, typename StubBase, typename Req, typename Resp>
+absl::StatusOr<Resp> Call(const std::string& what, int deadline_ms, Stub& stub,
+                          grpc::Status (StubBase::*method)(grpc::ClientContext*, const Req&, Resp*),
+                          const std::type_identity_t<Req>& request) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx, deadline_ms);
   Resp out;
-  const grpc::Status s = fn(&ctx, &out);
+  const grpc::Status s = (stub.*method)(&ctx, request, &out);
   if (!s.ok()) return FromGrpcStatus(s, what);
   return out;
 }

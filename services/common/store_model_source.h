@@ -15,9 +15,7 @@ class StoreModelSource : public ModelSource {
     v1::GetModelRequest req;
     req.set_task(task);
     req.set_model_version(version);
-    return UnaryCall<v1::GetModelResponse>(
-        "store.GetModel", deadline_ms_,
-        [&](grpc::ClientContext* c, v1::GetModelResponse* out) { return store_->GetModel(c, req, out); });
+    return Call("store.GetModel", deadline_ms_, *store_, &v1::StoreService::StubInterface::GetModel, req);
   }
 
  private:

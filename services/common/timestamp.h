@@ -8,6 +8,7 @@
 #include <google/protobuf/util/time_util.h>
 
 #include <chrono>
+#include <cstdint>
 
 namespace concepttree::services {
 
@@ -15,6 +16,11 @@ inline google::protobuf::Timestamp NowTimestamp() {
   const auto ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch());
   return google::protobuf::util::TimeUtil::NanosecondsToTimestamp(ns.count());
+}
+
+// A Timestamp as nanoseconds since the epoch.
+inline int64_t TimestampToNs(const google::protobuf::Timestamp& t) {
+  return google::protobuf::util::TimeUtil::TimestampToNanoseconds(t);
 }
 
 }  // namespace concepttree::services

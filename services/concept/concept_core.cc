@@ -1,6 +1,7 @@
 #include "services/concept/concept_core.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/pipeline/encoder_record.h"
 #include "common/pipeline/frames.h"
 #include "common/util/status_macros.h"
 
@@ -25,7 +26,7 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Build(const v
   if (!cm->policy.has_concept_layer())
     return absl::FailedPreconditionError(
         absl::StrCat("model ", cm->version, " has no concept layer; it cannot infer concepts from frames"));
-  ASSIGN_OR_RETURN(cm->encoder, pipeline::EncoderForModel(m.model().encoder()));
+  ASSIGN_OR_RETURN(cm->encoder, pipeline::EncoderForModel(m.model().encoder(), onnx_model_dirs_));
   return std::shared_ptr<const ConceptModel>(std::move(cm));
 }
 

@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/encoder/encoder.h"
@@ -36,7 +37,10 @@ struct InferResult {
 
 class ConceptEngine {
  public:
-  explicit ConceptEngine(ModelSource* source) : source_(source) {}
+  // `onnx_model_dirs`: where a model's ONNX encoder file is looked for by its SHA-256 when it
+  // is not at the path it was trained from (pipeline::FindOnnxModel).
+  explicit ConceptEngine(ModelSource* source, std::vector<std::string> onnx_model_dirs = {})
+      : source_(source), onnx_model_dirs_(std::move(onnx_model_dirs)) {}
 
   // version empty: the task's active model (loaded on first use).
   absl::StatusOr<std::shared_ptr<const ConceptModel>> Model(const std::string& task, const std::string& version);
@@ -49,6 +53,7 @@ class ConceptEngine {
   absl::StatusOr<std::shared_ptr<const ConceptModel>> Build(const v1::GetModelResponse& m);
 
   ModelSource* source_;
+  const std::vector<std::string> onnx_model_dirs_;
   std::mutex mu_;
   std::map<std::string, std::shared_ptr<const ConceptModel>> active_;      // by task
   // Models fetched by version (not the active ones), least recently used dropped first.

@@ -20,8 +20,9 @@ absl::StatusOr<v1::Frame> ConceptServiceImpl::Resolve(const v1::Frame& f) {
   if (f.frame_id() <= 0) return absl::InvalidArgumentError("frame has neither image bytes nor a stored frame_id");
   v1::GetFrameRequest req;
   req.set_frame_id(f.frame_id());
-  return UnaryCall<v1::Frame>("store.GetFrame", deadline_ms_,
-                              [&](grpc::ClientContext* c, v1::Frame* out) { return store_->GetFrame(c, req, out); });
+  auto r = Call("store.GetFrame", deadline_ms_, *store_, &v1::StoreService::StubInterface::GetFrame, req);
+  if (!r.ok()) return r.status();
+  return r->frame();
 }
 
 grpc::Status ConceptServiceImpl::Infer(grpc::ServerContext*, const v1::InferRequest* req, v1::InferResponse* resp) {
@@ -54,18 +55,18 @@ grpc::Status ConceptServiceImpl::InferBatch(grpc::ServerContext* ctx, const v1::
 }
 
 grpc::Status ConceptServiceImpl::GetLoadedModel(grpc::ServerContext*, const v1::GetLoadedModelRequest* req,
-                                                v1::LoadedModel* resp) {
+                                                v1::GetLoadedModelResponse* resp) {
   auto m = engine_->Model(req->task(), "");
   if (!m.ok()) return ToGrpcStatus(m.status());
-  FillLoaded(**m, resp);
+  FillLoaded(**m, resp->mutable_model());
   return grpc::Status::OK;
 }
 
 grpc::Status ConceptServiceImpl::ReloadModel(grpc::ServerContext*, const v1::ReloadModelRequest* req,
-                                             v1::LoadedModel* resp) {
+                                             v1::ReloadModelResponse* resp) {
   auto m = engine_->Reload(req->task());
   if (!m.ok()) return ToGrpcStatus(m.status());
-  FillLoaded(**m, resp);
+  FillLoaded(**m, resp->mutable_model());
   return grpc::Status::OK;
 }
 

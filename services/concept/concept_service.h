@@ -18,9 +18,9 @@ class ConceptServiceImpl final : public v1::ConceptService::Service {
   grpc::Status InferBatch(grpc::ServerContext* ctx, const v1::InferBatchRequest* req,
                           v1::InferBatchResponse* resp) override;
   grpc::Status GetLoadedModel(grpc::ServerContext* ctx, const v1::GetLoadedModelRequest* req,
-                              v1::LoadedModel* resp) override;
+                              v1::GetLoadedModelResponse* resp) override;
   grpc::Status ReloadModel(grpc::ServerContext* ctx, const v1::ReloadModelRequest* req,
-                           v1::LoadedModel* resp) override;
+                           v1::ReloadModelResponse* resp) override;
 
  private:
   absl::StatusOr<v1::Frame> Resolve(const v1::Frame& f);

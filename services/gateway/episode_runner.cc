@@ -63,7 +63,7 @@ absl::StatusOr<v1::EpisodeReady> EpisodeRunner::BeginOnController() {
   RobotSession* r = state_->sessions.FindRobot(e_->robot_id);
   std::string stop = state_->StopReasonLocked(*e_, client_gone_);
   if (!stop.empty()) return absl::FailedPreconditionError(stop);
-  v1::GatewayMessage m;
+  v1::ControllerSessionResponse m;
   auto* b = m.mutable_begin_episode();
   b->set_episode_id(e_->id);
   b->set_task(e_->task);
@@ -304,7 +304,7 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   if (!RecordAheadLocked(lock, c.get())) return c->result;
   c->result.set_state(v1::COMMAND_STATE_SENT);
   c->deadline = state_->Now() + std::chrono::milliseconds(e_->command_timeout_ms);
-  v1::GatewayMessage m;
+  v1::ControllerSessionResponse m;
   auto* sc = m.mutable_command();
   sc->set_command_id(c->result.command_id());
   sc->set_skill(skill);
@@ -369,7 +369,7 @@ void EpisodeRunner::AwaitFinalLocked(std::unique_lock<std::mutex>& lock, Command
         timed_out = true;
       }
       if (!stop.empty()) {
-        v1::GatewayMessage cm;
+        v1::ControllerSessionResponse cm;
         cm.mutable_cancel()->set_command_id(c->result.command_id());
         cm.mutable_cancel()->set_reason(stop);
         if (robot->link && robot->session_id == c->result.session_id()) robot->link->Send(cm, false);

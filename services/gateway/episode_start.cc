@@ -217,7 +217,7 @@ v1::EpisodeReport EpisodeRunner::Finish(const EpisodeOutcome& outcome) {
       r->episode_id.clear();
       r->ready.reset();
       if (r->link && r->session_id == e->session_id) {
-        v1::GatewayMessage m;
+        v1::ControllerSessionResponse m;
         m.mutable_end_episode()->set_episode_id(e->id);
         m.mutable_end_episode()->set_reason(outcome.end_reason);
         r->link->Send(m, false);

@@ -82,7 +82,7 @@ absl::StatusOr<std::string> GatewayCore::Register(const v1::RegisterController& 
     if (!opened.ok()) return opened.status();
     RobotSession* r = *opened;
     session = r->session_id;
-    v1::GatewayMessage accepted;
+    v1::ControllerSessionResponse accepted;
     accepted.mutable_accepted()->set_session_id(session);
     accepted.mutable_accepted()->set_heartbeat_ms(state_.options.heartbeat_ms);
     accepted.mutable_accepted()->set_lost_after_ms(static_cast<int32_t>(state_.sessions.LostAfterMs(*r)));
@@ -114,7 +114,7 @@ void GatewayCore::Disconnect(const std::string& session_id, const std::string& w
   for (auto& l : to_close) l->Close(absl::OkStatus());
 }
 
-absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::ControllerMessage& m) {
+absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::ControllerSessionRequest& m) {
   std::lock_guard<std::mutex> lock(state_.mu);
   RobotSession* r = state_.sessions.FindSession(session_id);
   if (!r)
@@ -123,12 +123,12 @@ absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::Con
   r->last_seen = state_.Now();
   absl::Status error;
   switch (m.kind_case()) {
-    case v1::ControllerMessage::kRegister:
+    case v1::ControllerSessionRequest::kRegister:
       return absl::InvalidArgumentError("register may only be the first message of a session");
-    case v1::ControllerMessage::kHeartbeat:
+    case v1::ControllerSessionRequest::kHeartbeat:
       r->at_observation_pose = m.heartbeat().at_observation_pose();
       break;
-    case v1::ControllerMessage::kReady: {
+    case v1::ControllerSessionRequest::kReady: {
       const auto& rd = m.ready();
       if (rd.episode_id().empty() || rd.episode_id() != r->episode_id) {
         state_.Log(LogFields({{"event", "stale_ready"}, {"robot_id", r->robot_id}, {"episode_id", rd.episode_id()}}));
@@ -138,11 +138,11 @@ absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::Con
       r->at_observation_pose = rd.at_observation_pose();
       break;
     }
-    case v1::ControllerMessage::kUpdate:
+    case v1::ControllerSessionRequest::kUpdate:
       ApplyUpdateLocked(r, session_id, m.update(), &error);
       if (!error.ok()) return error;
       break;
-    case v1::ControllerMessage::kEstopAck:
+    case v1::ControllerSessionRequest::kEstopAck:
       if (m.estop_ack().estop_id().empty() || m.estop_ack().estop_id() != r->estop_id) {
         state_.Log(LogFields({{"event", "stale_estop_ack"}, {"robot_id", r->robot_id},
                               {"estop_id", m.estop_ack().estop_id()}}));
@@ -155,7 +155,7 @@ absl::Status GatewayCore::OnMessage(const std::string& session_id, const v1::Con
       r->estop_acknowledged = true;
       break;
     default:
-      return absl::InvalidArgumentError("empty ControllerMessage (set register, update, heartbeat, ready or estop_ack)");
+      return absl::InvalidArgumentError("empty ControllerSessionRequest (set register, update, heartbeat, ready or estop_ack)");
   }
   state_.cv.notify_all();
   return absl::OkStatus();
@@ -224,7 +224,7 @@ void GatewayCore::Ticker() {
     }
     if (now >= next_beat) {
       next_beat = now + std::chrono::milliseconds(state_.options.heartbeat_ms);
-      v1::GatewayMessage hb;
+      v1::ControllerSessionResponse hb;
       *hb.mutable_heartbeat()->mutable_time() = NowTimestamp();
       for (const auto& [id, r] : state_.sessions.robots()) {
         if (!r->connected() || !r->link || r->link->Send(hb, false)) continue;

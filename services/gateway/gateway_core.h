@@ -62,7 +62,7 @@ class GatewayCore {
   absl::StatusOr<std::string> Register(const v1::RegisterController& registration,
                                        std::shared_ptr<ControllerLink> link);
   // Every later message. INVALID_ARGUMENT for a protocol violation (the stream should end).
-  absl::Status OnMessage(const std::string& session_id, const v1::ControllerMessage& message);
+  absl::Status OnMessage(const std::string& session_id, const v1::ControllerSessionRequest& message);
   // The stream ended; its command (if any) is ABORTED. Idempotent.
   void Disconnect(const std::string& session_id, const std::string& why);
 

@@ -25,7 +25,7 @@ class ControllerLink {
   virtual ~ControllerLink() = default;
   // Queues a message for the controller without blocking; `urgent` puts it ahead of
   // queued messages (e-stop). False when the stream is closed.
-  virtual bool Send(const v1::GatewayMessage& message, bool urgent) = 0;
+  virtual bool Send(const v1::ControllerSessionResponse& message, bool urgent) = 0;
   // Ends the stream with `status` once queued messages are written. Idempotent.
   virtual void Close(const absl::Status& status) = 0;
 };

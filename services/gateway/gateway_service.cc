@@ -6,6 +6,7 @@
 
 #include "common/util/identifier.h"
 #include "services/common/log_fields.h"
+#include "common/util/status_macros.h"
 #include "services/common/rpc.h"
 #include "services/common/security.h"
 #include "services/common/server.h"
@@ -16,51 +17,52 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
                                   std::shared_ptr<v1::IngestService::StubInterface> ingest,
                                   std::shared_ptr<v1::PolicyService::StubInterface> policy, int deadline_ms) {
   GatewayPeers p;
-  p.get_skill_library = [store, deadline_ms](const std::string& task) {
+  using Store = v1::StoreService::StubInterface;
+  p.get_skill_library = [store, deadline_ms](const std::string& task) -> absl::StatusOr<v1::SkillLibrary> {
     v1::GetSkillLibraryRequest req;
     req.set_task(task);
-    return UnaryCall<v1::SkillLibrary>("store.GetSkillLibrary", deadline_ms,
-                                       [&](grpc::ClientContext* c, v1::SkillLibrary* out) {
-                                         return store->GetSkillLibrary(c, req, out);
-                                       });
+    ASSIGN_OR_RETURN(auto r, Call("store.GetSkillLibrary", deadline_ms, *store, &Store::GetSkillLibrary, req));
+    return r.library();
   };
-  p.create_episode = [store, deadline_ms](const v1::Episode& e) {
-    return UnaryCall<v1::Episode>("store.CreateEpisode", deadline_ms, [&](grpc::ClientContext* c, v1::Episode* out) {
-      return store->CreateEpisode(c, e, out);
-    });
+  p.create_episode = [store, deadline_ms](const v1::Episode& e) -> absl::StatusOr<v1::Episode> {
+    v1::CreateEpisodeRequest req;
+    *req.mutable_episode() = e;
+    ASSIGN_OR_RETURN(auto r, Call("store.CreateEpisode", deadline_ms, *store, &Store::CreateEpisode, req));
+    return r.episode();
   };
-  p.put_override = [store, deadline_ms](const v1::Override& o) {
-    return UnaryCall<v1::Override>("store.PutOverride", deadline_ms, [&](grpc::ClientContext* c, v1::Override* out) {
-      return store->PutOverride(c, o, out);
-    });
+  p.put_override = [store, deadline_ms](const v1::Override& o) -> absl::StatusOr<v1::Override> {
+    v1::PutOverrideRequest req;
+    *req.mutable_record() = o;
+    ASSIGN_OR_RETURN(auto r, Call("store.PutOverride", deadline_ms, *store, &Store::PutOverride, req));
+    return r.record();
   };
-  p.put_command = [store, deadline_ms](const v1::CommandResult& c) {
-    return UnaryCall<v1::CommandResult>(
-        "store.PutCommand", deadline_ms,
-        [&](grpc::ClientContext* ctx, v1::CommandResult* out) { return store->PutCommand(ctx, c, out); });
+  p.put_command = [store, deadline_ms](const v1::CommandResult& c) -> absl::StatusOr<v1::CommandResult> {
+    v1::PutCommandRequest req;
+    *req.mutable_command() = c;
+    ASSIGN_OR_RETURN(auto r, Call("store.PutCommand", deadline_ms, *store, &Store::PutCommand, req));
+    return r.command();
   };
   p.list_unresolved_commands = [store, deadline_ms]() -> absl::StatusOr<std::vector<v1::CommandResult>> {
     v1::ListCommandsRequest req;
     req.set_unresolved_only(true);
-    auto r = UnaryCall<v1::ListCommandsResponse>(
-        "store.ListCommands", deadline_ms,
-        [&](grpc::ClientContext* ctx, v1::ListCommandsResponse* out) { return store->ListCommands(ctx, req, out); });
-    if (!r.ok()) return r.status();
-    return std::vector<v1::CommandResult>(r->commands().begin(), r->commands().end());
+    ASSIGN_OR_RETURN(auto r, Call("store.ListCommands", deadline_ms, *store, &Store::ListCommands, req));
+    return std::vector<v1::CommandResult>(r.commands().begin(), r.commands().end());
   };
-  p.put_report = [store, deadline_ms](const v1::EpisodeReport& r) {
-    return UnaryCall<v1::EpisodeReport>(
-        "store.PutEpisodeReport", deadline_ms,
-        [&](grpc::ClientContext* ctx, v1::EpisodeReport* out) { return store->PutEpisodeReport(ctx, r, out); });
+  p.put_report = [store, deadline_ms](const v1::EpisodeReport& report) -> absl::StatusOr<v1::EpisodeReport> {
+    v1::PutEpisodeReportRequest req;
+    *req.mutable_report() = report;
+    ASSIGN_OR_RETURN(auto r, Call("store.PutEpisodeReport", deadline_ms, *store, &Store::PutEpisodeReport, req));
+    return r.report();
   };
   // Frames are polled often while waiting: a short deadline keeps the loop responsive.
-  p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) {
-    return UnaryCall<v1::Frame>("ingest.GetLatestFrame", std::min(deadline_ms, 2000),
-                                [&](grpc::ClientContext* c, v1::Frame* out) { return ingest->GetLatestFrame(c, q, out); });
+  p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::Frame> {
+    ASSIGN_OR_RETURN(auto r, Call("ingest.GetLatestFrame", std::min(deadline_ms, 2000), *ingest,
+                                  &v1::IngestService::StubInterface::GetLatestFrame, q));
+    return r.frame();
   };
-  p.predict = [policy, deadline_ms](const v1::PredictRequest& q) {
-    return UnaryCall<v1::Decision>("policy.Predict", deadline_ms,
-                                   [&](grpc::ClientContext* c, v1::Decision* out) { return policy->Predict(c, q, out); });
+  p.predict = [policy, deadline_ms](const v1::PredictRequest& q) -> absl::StatusOr<v1::Decision> {
+    ASSIGN_OR_RETURN(auto r, Call("policy.Predict", deadline_ms, *policy, &v1::PolicyService::StubInterface::Predict, q));
+    return r.decision();
   };
   return p;
 }
@@ -74,7 +76,7 @@ class SessionReactor;
 class ReactorLink final : public ControllerLink {
  public:
   explicit ReactorLink(SessionReactor* r) : reactor_(r) {}
-  bool Send(const v1::GatewayMessage& m, bool urgent) override;
+  bool Send(const v1::ControllerSessionResponse& m, bool urgent) override;
   void Close(const absl::Status& s) override;
   void Detach() {
     std::lock_guard<std::mutex> lock(mu_);
@@ -89,7 +91,7 @@ class ReactorLink final : public ControllerLink {
 // One controller stream: reads go to the core in order; writes drain a queue one at a time
 // (gRPC allows one outstanding write), an urgent message (e-stop) jumps the queue, and
 // Finish waits for the write in flight.
-class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage> {
+class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessionRequest, v1::ControllerSessionResponse> {
  public:
   SessionReactor(GatewayCore* core, grpc::CallbackServerContext* ctx)
       : core_(core), ctx_(ctx), link_(std::make_shared<ReactorLink>(this)), peer_(ctx->peer()) {
@@ -102,7 +104,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
   // always goes to the front of the queue.
   static constexpr size_t kMaxQueued = 256;
 
-  bool Enqueue(const v1::GatewayMessage& m, bool urgent) {
+  bool Enqueue(const v1::ControllerSessionResponse& m, bool urgent) {
     std::lock_guard<std::mutex> lock(mu_);
     if (finish_ || write_broken_) return false;
     if (!urgent && queue_.size() >= kMaxQueued) {
@@ -134,7 +136,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
       return;
     }
     if (session.empty()) {
-      if (in_.kind_case() != v1::ControllerMessage::kRegister) {
+      if (in_.kind_case() != v1::ControllerSessionRequest::kRegister) {
         RequestFinish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
                                    "the first message of a controller session must be register"));
         return;
@@ -216,12 +218,12 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
   grpc::CallbackServerContext* ctx_;  // gRPC keeps it until after OnDone
   std::shared_ptr<ReactorLink> link_;
   const std::string peer_;
-  v1::ControllerMessage in_;  // touched only by the read path (one read at a time)
+  v1::ControllerSessionRequest in_;  // touched only by the read path (one read at a time)
 
   std::mutex mu_;
   std::string session_;
-  std::deque<v1::GatewayMessage> queue_;
-  v1::GatewayMessage current_;
+  std::deque<v1::ControllerSessionResponse> queue_;
+  v1::ControllerSessionResponse current_;
   bool writing_ = false;
   bool write_broken_ = false;
   bool overflowed_ = false;
@@ -229,7 +231,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerMessag
   bool finished_ = false;
 };
 
-bool ReactorLink::Send(const v1::GatewayMessage& m, bool urgent) {
+bool ReactorLink::Send(const v1::ControllerSessionResponse& m, bool urgent) {
   std::lock_guard<std::mutex> lock(mu_);
   return reactor_ != nullptr && reactor_->Enqueue(m, urgent);
 }
@@ -248,24 +250,24 @@ grpc::Status Reply(absl::StatusOr<T> r, U* out) {
 
 }  // namespace
 
-grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage>* GatewayServiceImpl::ControllerSession(
+grpc::ServerBidiReactor<v1::ControllerSessionRequest, v1::ControllerSessionResponse>* GatewayServiceImpl::ControllerSession(
     grpc::CallbackServerContext* ctx) {
   return new SessionReactor(core_, ctx);
 }
 
 grpc::Status GatewayServiceImpl::GetResult(grpc::ServerContext*, const v1::GetResultRequest* req,
-                                           v1::CommandResult* out) {
-  return Reply(core_->GetResult(req->command_id()), out);
+                                           v1::GetResultResponse* out) {
+  return Reply(core_->GetResult(req->command_id()), out->mutable_result());
 }
 
 grpc::Status GatewayServiceImpl::RunEpisode(grpc::ServerContext* ctx, const v1::RunEpisodeRequest* req,
-                                            v1::EpisodeReport* out) {
-  return Reply(core_->RunEpisode(*req, [ctx] { return ctx->IsCancelled(); }), out);
+                                            v1::RunEpisodeResponse* out) {
+  return Reply(core_->RunEpisode(*req, [ctx] { return ctx->IsCancelled(); }), out->mutable_report());
 }
 
-grpc::Status GatewayServiceImpl::GetEpisodeReport(grpc::ServerContext*, const v1::GetEpisodeReportRequest* req,
-                                                  v1::EpisodeReport* out) {
-  return Reply(core_->GetEpisodeReport(req->episode_id()), out);
+grpc::Status GatewayServiceImpl::GetRunReport(grpc::ServerContext*, const v1::GetRunReportRequest* req,
+                                                  v1::GetRunReportResponse* out) {
+  return Reply(core_->GetEpisodeReport(req->episode_id()), out->mutable_report());
 }
 
 grpc::Status GatewayServiceImpl::AbortEpisode(grpc::ServerContext*, const v1::AbortEpisodeRequest* req,
@@ -273,7 +275,7 @@ grpc::Status GatewayServiceImpl::AbortEpisode(grpc::ServerContext*, const v1::Ab
   return ToGrpcStatus(core_->AbortEpisode(req->episode_id(), req->reason()));
 }
 
-grpc::Status GatewayServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepReport* out) {
+grpc::Status GatewayServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepResponse* out) {
   auto r = core_->Step(req->episode_id(), [ctx] { return ctx->IsCancelled(); });
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_outcome() = std::move(*r);
@@ -330,9 +332,14 @@ grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext* ctx, const v1::
 }
 
 grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1::WatchEpisodeRequest* req,
-                                              grpc::ServerWriter<v1::EpisodeEvent>* writer) {
+                                              grpc::ServerWriter<v1::WatchEpisodeResponse>* writer) {
   return ToGrpcStatus(core_->Watch(
-      *req, [writer](const v1::EpisodeEvent& ev) { return writer->Write(ev); },
+      *req,
+      [writer](const v1::EpisodeEvent& ev) {
+        v1::WatchEpisodeResponse item;
+        *item.mutable_event() = ev;
+        return writer->Write(item);
+      },
       [ctx] { return ctx->IsCancelled(); }));
 }
 

@@ -29,15 +29,15 @@ class GatewayServiceImpl final
  public:
   explicit GatewayServiceImpl(GatewayCore* core) : core_(core) {}
 
-  grpc::ServerBidiReactor<v1::ControllerMessage, v1::GatewayMessage>* ControllerSession(
+  grpc::ServerBidiReactor<v1::ControllerSessionRequest, v1::ControllerSessionResponse>* ControllerSession(
       grpc::CallbackServerContext* ctx) override;
 
-  grpc::Status GetResult(grpc::ServerContext*, const v1::GetResultRequest*, v1::CommandResult*) override;
-  grpc::Status RunEpisode(grpc::ServerContext*, const v1::RunEpisodeRequest*, v1::EpisodeReport*) override;
-  grpc::Status GetEpisodeReport(grpc::ServerContext*, const v1::GetEpisodeReportRequest*,
-                                v1::EpisodeReport*) override;
+  grpc::Status GetResult(grpc::ServerContext*, const v1::GetResultRequest*, v1::GetResultResponse*) override;
+  grpc::Status RunEpisode(grpc::ServerContext*, const v1::RunEpisodeRequest*, v1::RunEpisodeResponse*) override;
+  grpc::Status GetRunReport(grpc::ServerContext*, const v1::GetRunReportRequest*,
+                                v1::GetRunReportResponse*) override;
   grpc::Status AbortEpisode(grpc::ServerContext*, const v1::AbortEpisodeRequest*, v1::AbortEpisodeResponse*) override;
-  grpc::Status Step(grpc::ServerContext*, const v1::StepRequest*, v1::StepReport*) override;
+  grpc::Status Step(grpc::ServerContext*, const v1::StepRequest*, v1::StepResponse*) override;
   grpc::Status Approve(grpc::ServerContext*, const v1::ApproveRequest*, v1::ApproveResponse*) override;
   grpc::Status Override(grpc::ServerContext*, const v1::OverrideRequest*, v1::OverrideResponse*) override;
   grpc::Status Pause(grpc::ServerContext*, const v1::PauseRequest*, v1::PauseResponse*) override;
@@ -45,7 +45,7 @@ class GatewayServiceImpl final
   grpc::Status EStop(grpc::ServerContext*, const v1::EStopRequest*, v1::EStopResponse*) override;
   grpc::Status ResetEStop(grpc::ServerContext*, const v1::ResetEStopRequest*, v1::ResetEStopResponse*) override;
   grpc::Status WatchEpisode(grpc::ServerContext*, const v1::WatchEpisodeRequest*,
-                            grpc::ServerWriter<v1::EpisodeEvent>*) override;
+                            grpc::ServerWriter<v1::WatchEpisodeResponse>*) override;
   grpc::Status ListRobots(grpc::ServerContext*, const v1::ListRobotsRequest*, v1::ListRobotsResponse*) override;
 
  private:

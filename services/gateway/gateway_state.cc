@@ -88,7 +88,7 @@ void GatewayState::SendStopLocked(RobotSession* r, const std::string& reason) {
   r->estop_id = util::NewUuid();
   r->estop_sent = Now();
   r->estop_acknowledged = false;
-  v1::GatewayMessage stop;
+  v1::ControllerSessionResponse stop;
   stop.mutable_estop()->set_reason(reason);
   stop.mutable_estop()->set_estop_id(r->estop_id);
   r->link->Send(stop, /*urgent=*/true);

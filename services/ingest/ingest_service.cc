@@ -7,14 +7,15 @@
 
 namespace concepttree::services {
 
-grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::ServerReader<v1::Frame>* reader,
-                                             v1::StreamStats* out) {
-  v1::Frame f;
+grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::ServerReader<v1::StreamFramesRequest>* reader,
+                                             v1::StreamFramesResponse* out) {
+  v1::StreamFramesRequest item;
   StreamCursor cursor;
   int64_t frames = 0;
   // A controller's certificate names its robot: it may stream only that robot's camera.
   const std::optional<PeerIdentity> caller = CallerIdentity(*ctx);
-  while (reader->Read(&f)) {
+  while (reader->Read(&item)) {
+    const v1::Frame& f = item.frame();
     ++frames;
     if (caller && caller->role == Role::kController && f.robot_id() != caller->name) {
       const std::string why = absl::StrCat("controller ", caller->name, " may only stream its own robot's camera, not '",
@@ -33,18 +34,18 @@ grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::Ser
     return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
                         absl::StrCat("none of the stream's ", frames, " frames was valid (see the ingest log)"));
   engine_->CloseStream(cursor.robot, cursor.camera);
-  *out = engine_->Stats(cursor.robot, cursor.camera);
+  *out->mutable_stats() = engine_->Stats(cursor.robot, cursor.camera);
   return grpc::Status::OK;
 }
 
 grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest* req,
-                                               v1::Frame* out) {
+                                               v1::GetLatestFrameResponse* out) {
   if (req->robot_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("robot_id is required"));
   if (req->max_age_ms() < 0 || req->min_sequence() < 0)
     return ToGrpcStatus(absl::InvalidArgumentError("max_age_ms and min_sequence must not be negative"));
   auto f = engine_->Latest(req->robot_id(), req->camera_id(), req->max_age_ms(), req->min_sequence());
   if (!f.ok()) return ToGrpcStatus(f.status());
-  *out = std::move(*f);
+  *out->mutable_frame() = std::move(*f);
   return grpc::Status::OK;
 }
 

@@ -9,8 +9,8 @@ namespace concepttree::services {
 class IngestServiceImpl final : public v1::IngestService::Service {
  public:
   explicit IngestServiceImpl(IngestEngine* engine) : engine_(engine) {}
-  grpc::Status StreamFrames(grpc::ServerContext*, grpc::ServerReader<v1::Frame>*, v1::StreamStats*) override;
-  grpc::Status GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest*, v1::Frame*) override;
+  grpc::Status StreamFrames(grpc::ServerContext*, grpc::ServerReader<v1::StreamFramesRequest>*, v1::StreamFramesResponse*) override;
+  grpc::Status GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest*, v1::GetLatestFrameResponse*) override;
   grpc::Status GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::GetStatsResponse*) override;
 
  private:

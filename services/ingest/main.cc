@@ -23,9 +23,12 @@ int main(int argc, char** argv) {
   io.persist = absl::GetFlag(FLAGS_persist);
   io.persist_untagged = absl::GetFlag(FLAGS_persist_untagged);
   const int dl = m.deadline_ms();
-  cs::IngestEngine engine(io, [store, dl](const v1::Frame& f) {
-    return cs::UnaryCall<v1::Frame>("store.PutFrame", dl,
-                                    [&](grpc::ClientContext* c, v1::Frame* out) { return store->PutFrame(c, f, out); });
+  cs::IngestEngine engine(io, [store, dl](const v1::Frame& f) -> absl::StatusOr<v1::Frame> {
+    v1::PutFrameRequest req;
+    *req.mutable_frame() = f;
+    auto r = cs::Call("store.PutFrame", dl, *store, &v1::StoreService::StubInterface::PutFrame, req);
+    if (!r.ok()) return r.status();
+    return r->frame();
   });
   cs::IngestServiceImpl impl(&engine);
   const int rc = m.Serve({&impl});

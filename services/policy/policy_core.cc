@@ -244,7 +244,7 @@ absl::StatusOr<v1::Intervention> PolicyEngine::Intervene(const v1::InterveneRequ
   return iv;
 }
 
-absl::StatusOr<v1::Diagnosis> PolicyEngine::Diagnose(const v1::DiagnoseRequest& req) {
+absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRequest& req) {
   ASSIGN_OR_RETURN(v1::Decision d, Explain(req.decision_id()));
   const std::string expected = req.expected_skill().empty() ? d.expected_skill() : req.expected_skill();
   if (expected.empty()) return absl::InvalidArgumentError("expected_skill is required (the decision has none recorded)");
@@ -256,7 +256,7 @@ absl::StatusOr<v1::Diagnosis> PolicyEngine::Diagnose(const v1::DiagnoseRequest& 
   std::vector<double> edited = input;
   edited[dg.feature] = dg.suggested_value;
   const pipeline::PolicyDecision after = p.DecideOnInput(edited);
-  v1::Diagnosis out;
+  v1::DiagnoseResponse out;
   out.set_decision_id(d.decision_id());
   out.set_predicted_skill(p.tree().classes[dg.error_path.predicted_class]);
   out.set_expected_skill(expected);

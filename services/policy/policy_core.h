@@ -52,7 +52,7 @@ class PolicyEngine {
   absl::StatusOr<v1::Decision> Predict(const v1::PredictRequest& req);
   absl::StatusOr<v1::Decision> Explain(const std::string& decision_id);
   absl::StatusOr<v1::Intervention> Intervene(const v1::InterveneRequest& req);
-  absl::StatusOr<v1::Diagnosis> Diagnose(const v1::DiagnoseRequest& req);
+  absl::StatusOr<v1::DiagnoseResponse> Diagnose(const v1::DiagnoseRequest& req);
   absl::StatusOr<v1::ExportResponse> Export(const v1::ExportRequest& req);
   // Forgets an episode's c_{t-1}.
   void ResetEpisode(const std::string& episode_id);

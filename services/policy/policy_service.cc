@@ -1,5 +1,6 @@
 #include "services/policy/policy_service.h"
 
+#include "common/util/status_macros.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::services {
@@ -14,28 +15,25 @@ PolicyBackend MakeGrpcPolicyBackend(ModelSource* models, std::shared_ptr<v1::Sto
     *req.mutable_frame() = f;
     req.set_task(task);
     req.set_model_version(version);
-    auto r = UnaryCall<v1::InferResponse>(
-        "concept.Infer", deadline_ms,
-        [&](grpc::ClientContext* c, v1::InferResponse* out) { return concept_stub->Infer(c, req, out); });
+    auto r = Call("concept.Infer", deadline_ms, *concept_stub, &v1::ConceptService::StubInterface::Infer, req);
     if (!r.ok()) return r.status();
     return r->concepts();
   };
   b.put_decision = [store, deadline_ms](const v1::Decision& d) -> absl::Status {
-    return UnaryCall<v1::Decision>("store.PutDecision", deadline_ms,
-                                   [&](grpc::ClientContext* c, v1::Decision* out) { return store->PutDecision(c, d, out); })
-        .status();
+    v1::PutDecisionRequest req;
+    *req.mutable_decision() = d;
+    return Call("store.PutDecision", deadline_ms, *store, &v1::StoreService::StubInterface::PutDecision, req).status();
   };
   b.get_decision = [store, deadline_ms](const std::string& id) -> absl::StatusOr<v1::Decision> {
     v1::GetDecisionRequest req;
     req.set_decision_id(id);
-    return UnaryCall<v1::Decision>(
-        "store.GetDecision", deadline_ms,
-        [&](grpc::ClientContext* c, v1::Decision* out) { return store->GetDecision(c, req, out); });
+    ASSIGN_OR_RETURN(auto r, Call("store.GetDecision", deadline_ms, *store, &v1::StoreService::StubInterface::GetDecision, req));
+    return r.decision();
   };
   b.put_intervention = [store, deadline_ms](const v1::Intervention& iv) -> absl::Status {
-    return UnaryCall<v1::Intervention>(
-               "store.PutIntervention", deadline_ms,
-               [&](grpc::ClientContext* c, v1::Intervention* out) { return store->PutIntervention(c, iv, out); })
+    v1::PutInterventionRequest req;
+    *req.mutable_intervention() = iv;
+    return Call("store.PutIntervention", deadline_ms, *store, &v1::StoreService::StubInterface::PutIntervention, req)
         .status();
   };
   return b;
@@ -48,17 +46,17 @@ static grpc::Status Reply(absl::StatusOr<T> r, U* out) {
   return grpc::Status::OK;
 }
 
-grpc::Status PolicyServiceImpl::Predict(grpc::ServerContext*, const v1::PredictRequest* req, v1::Decision* out) {
-  return Reply(engine_->Predict(*req), out);
+grpc::Status PolicyServiceImpl::Predict(grpc::ServerContext*, const v1::PredictRequest* req, v1::PredictResponse* out) {
+  return Reply(engine_->Predict(*req), out->mutable_decision());
 }
-grpc::Status PolicyServiceImpl::Explain(grpc::ServerContext*, const v1::ExplainRequest* req, v1::Decision* out) {
-  return Reply(engine_->Explain(req->decision_id()), out);
+grpc::Status PolicyServiceImpl::Explain(grpc::ServerContext*, const v1::ExplainRequest* req, v1::ExplainResponse* out) {
+  return Reply(engine_->Explain(req->decision_id()), out->mutable_decision());
 }
 grpc::Status PolicyServiceImpl::Intervene(grpc::ServerContext*, const v1::InterveneRequest* req,
-                                          v1::Intervention* out) {
-  return Reply(engine_->Intervene(*req), out);
+                                          v1::InterveneResponse* out) {
+  return Reply(engine_->Intervene(*req), out->mutable_intervention());
 }
-grpc::Status PolicyServiceImpl::Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest* req, v1::Diagnosis* out) {
+grpc::Status PolicyServiceImpl::Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest* req, v1::DiagnoseResponse* out) {
   return Reply(engine_->Diagnose(*req), out);
 }
 grpc::Status PolicyServiceImpl::Export(grpc::ServerContext*, const v1::ExportRequest* req, v1::ExportResponse* out) {
@@ -70,8 +68,8 @@ grpc::Status PolicyServiceImpl::ResetEpisode(grpc::ServerContext*, const v1::Res
   engine_->ResetEpisode(req->episode_id());
   return grpc::Status::OK;
 }
-grpc::Status PolicyServiceImpl::ReloadModel(grpc::ServerContext*, const v1::PolicyReloadRequest* req,
-                                            v1::PolicyReloadResponse* out) {
+grpc::Status PolicyServiceImpl::ReloadTree(grpc::ServerContext*, const v1::ReloadTreeRequest* req,
+                                            v1::ReloadTreeResponse* out) {
   auto m = engine_->Reload(req->task());
   if (!m.ok()) return ToGrpcStatus(m.status());
   out->set_model_version((*m)->version);

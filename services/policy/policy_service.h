@@ -15,13 +15,13 @@ PolicyBackend MakeGrpcPolicyBackend(ModelSource* models, std::shared_ptr<v1::Sto
 class PolicyServiceImpl final : public v1::PolicyService::Service {
  public:
   explicit PolicyServiceImpl(PolicyEngine* engine) : engine_(engine) {}
-  grpc::Status Predict(grpc::ServerContext*, const v1::PredictRequest*, v1::Decision*) override;
-  grpc::Status Explain(grpc::ServerContext*, const v1::ExplainRequest*, v1::Decision*) override;
-  grpc::Status Intervene(grpc::ServerContext*, const v1::InterveneRequest*, v1::Intervention*) override;
-  grpc::Status Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest*, v1::Diagnosis*) override;
+  grpc::Status Predict(grpc::ServerContext*, const v1::PredictRequest*, v1::PredictResponse*) override;
+  grpc::Status Explain(grpc::ServerContext*, const v1::ExplainRequest*, v1::ExplainResponse*) override;
+  grpc::Status Intervene(grpc::ServerContext*, const v1::InterveneRequest*, v1::InterveneResponse*) override;
+  grpc::Status Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest*, v1::DiagnoseResponse*) override;
   grpc::Status Export(grpc::ServerContext*, const v1::ExportRequest*, v1::ExportResponse*) override;
   grpc::Status ResetEpisode(grpc::ServerContext*, const v1::ResetEpisodeRequest*, v1::ResetEpisodeResponse*) override;
-  grpc::Status ReloadModel(grpc::ServerContext*, const v1::PolicyReloadRequest*, v1::PolicyReloadResponse*) override;
+  grpc::Status ReloadTree(grpc::ServerContext*, const v1::ReloadTreeRequest*, v1::ReloadTreeResponse*) override;
 
  private:
   PolicyEngine* engine_;

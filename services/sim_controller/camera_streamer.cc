@@ -46,7 +46,7 @@ void CameraStreamer::Run() {
       if (stop_) return;
     }
     grpc::ClientContext ctx;
-    v1::StreamStats stats;
+    v1::StreamFramesResponse stats;
     auto writer = stub_->StreamFrames(&ctx, &stats);
     bool broken = false;
     bool wrote = false;
@@ -64,7 +64,9 @@ void CameraStreamer::Run() {
         ++dropped_;
         continue;
       }
-      if (!writer->Write(*wire)) {
+      v1::StreamFramesRequest item;
+      *item.mutable_frame() = *std::move(wire);
+      if (!writer->Write(item)) {
         broken = true;
         ++dropped_;
         break;

@@ -57,7 +57,7 @@ absl::Status ControllerClient::Run() {
   return last;
 }
 
-bool ControllerClient::Write(const v1::ControllerMessage& m) {
+bool ControllerClient::Write(const v1::ControllerSessionRequest& m) {
   if (backend_->Silent()) return true;  // fault injection: a hung controller
   std::lock_guard<std::mutex> lock(write_mu_);
   auto* s = stream_;
@@ -66,7 +66,7 @@ bool ControllerClient::Write(const v1::ControllerMessage& m) {
 
 void ControllerClient::Update(const std::string& id, v1::CommandState state, double progress,
                               const std::string& reason) {
-  v1::ControllerMessage m;
+  v1::ControllerSessionRequest m;
   auto* u = m.mutable_update();
   u->set_command_id(id);
   u->set_state(state);
@@ -79,7 +79,7 @@ void ControllerClient::Update(const std::string& id, v1::CommandState state, dou
 // commands, e-stop acknowledgement, end) around one stream.
 absl::Status ControllerClient::RunSession() {
   grpc::ClientContext ctx;
-  std::unique_ptr<grpc::ClientReaderWriter<v1::ControllerMessage, v1::GatewayMessage>> stream;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::ControllerSessionRequest, v1::ControllerSessionResponse>> stream;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) return absl::CancelledError("stopped");
@@ -103,14 +103,14 @@ absl::Status ControllerClient::RunSession() {
     std::lock_guard<std::mutex> lock(mu_);
     ctx_ = nullptr;
   };
-  v1::ControllerMessage reg;
+  v1::ControllerSessionRequest reg;
   auto* r = reg.mutable_register_();
   r->set_robot_id(options_.robot_id);
   for (const auto& s : backend_->Skills()) r->add_skills(s);
   for (const auto& t : backend_->Tasks()) r->add_tasks(t);
   r->set_description(backend_->Description());
   r->set_heartbeat_ms(options_.heartbeat_ms);
-  v1::GatewayMessage in;
+  v1::ControllerSessionResponse in;
   if (!Write(reg) || !stream->Read(&in)) {
     forget();
     const grpc::Status st = stream->Finish();
@@ -138,10 +138,10 @@ absl::Status ControllerClient::RunSession() {
     std::lock_guard<std::mutex> lock(mu_);
     last_gateway_ = std::chrono::steady_clock::now();
     switch (in.kind_case()) {
-      case v1::GatewayMessage::kCommand:
+      case v1::ControllerSessionResponse::kCommand:
         HandleCommand(in.command());
         break;
-      case v1::GatewayMessage::kCancel:
+      case v1::ControllerSessionResponse::kCancel:
         if (in.cancel().command_id() == running_command_) {
           stop_reason_ = absl::StrCat("canceled: ", in.cancel().reason());
         } else {
@@ -155,7 +155,7 @@ absl::Status ControllerClient::RunSession() {
             }
         }
         break;
-      case v1::GatewayMessage::kEstop: {
+      case v1::ControllerSessionResponse::kEstop: {
         backend_->EStop(in.estop().reason());
         stop_reason_ = absl::StrCat("e-stop: ", in.estop().reason());
         for (const auto& w : work_)
@@ -166,17 +166,17 @@ absl::Status ControllerClient::RunSession() {
                     work_.end());
         Log(Fields({{"event", "estop"}, {"robot_id", options_.robot_id}, {"reason", in.estop().reason()}}));
         // The arm has stopped (EStop returns once it has): tell the gateway.
-        v1::ControllerMessage ack;
+        v1::ControllerSessionRequest ack;
         ack.mutable_estop_ack()->set_estop_id(in.estop().estop_id());
         Write(ack);
         break;
       }
-      case v1::GatewayMessage::kBeginEpisode: {
+      case v1::ControllerSessionResponse::kBeginEpisode: {
         Work w{Work::Kind::kBegin, {}, in.begin_episode(), {}};
         work_.push_back(std::move(w));
         break;
       }
-      case v1::GatewayMessage::kEndEpisode: {
+      case v1::ControllerSessionResponse::kEndEpisode: {
         Work w{Work::Kind::kEnd, {}, {}, in.end_episode()};
         work_.push_back(std::move(w));
         break;
@@ -239,7 +239,7 @@ void ControllerClient::Executor() {
     }
     switch (w.kind) {
       case Work::Kind::kBegin: {
-        v1::ControllerMessage m;
+        v1::ControllerSessionRequest m;
         *m.mutable_ready() = backend_->BeginEpisode(w.begin);
         Write(m);
         break;
@@ -256,7 +256,7 @@ void ControllerClient::Executor() {
         };
         const SkillOutcome o = backend_->Execute(
             w.command, stop, [&](double p) { Update(id, v1::COMMAND_STATE_EXECUTING, p, ""); });
-        v1::ControllerMessage m;
+        v1::ControllerSessionRequest m;
         auto* u = m.mutable_update();
         u->set_command_id(id);
         u->set_state(o.state);
@@ -297,7 +297,7 @@ void ControllerClient::Heartbeats() {
       }
     }
     next += std::chrono::milliseconds(options_.heartbeat_ms);
-    v1::ControllerMessage m;
+    v1::ControllerSessionRequest m;
     auto* hb = m.mutable_heartbeat();
     const int64_t ns = services::NowUnixNanos();
     hb->mutable_time()->set_seconds(ns / 1000000000);

@@ -64,7 +64,7 @@ class ControllerClient {
   absl::Status RunSession();
   void Executor();
   void Heartbeats();
-  bool Write(const v1::ControllerMessage& m);
+  bool Write(const v1::ControllerSessionRequest& m);
   void Update(const std::string& command_id, v1::CommandState state, double progress, const std::string& reason);
   void Log(const std::string& fields) const;
   void HandleCommand(const v1::SkillCommand& c);
@@ -78,7 +78,7 @@ class ControllerClient {
   std::mutex mu_;  // session state below
   std::condition_variable cv_;
   grpc::ClientContext* ctx_ = nullptr;
-  grpc::ClientReaderWriter<v1::ControllerMessage, v1::GatewayMessage>* stream_ = nullptr;
+  grpc::ClientReaderWriter<v1::ControllerSessionRequest, v1::ControllerSessionResponse>* stream_ = nullptr;
   bool session_over_ = false;
   std::deque<Work> work_;
   std::string running_command_;

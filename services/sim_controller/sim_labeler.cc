@@ -114,11 +114,12 @@ void LabelingBackend::LabelWindow(const Job& job) {
     services::SetDeadline(&ctx, options_.deadline_ms);
     auto reader = store_->ListFrames(&ctx, req);
     std::map<int, int64_t> now;
-    const absl::Status s = services::ReadStream<v1::Frame>("store.ListFrames", &ctx, reader.get(),
-                                                           [&](const v1::Frame& f) {
-                                                             if (f.has_step() && f.step() == job.step) now[f.window_index()] = f.frame_id();
-                                                             return true;
-                                                           });
+    const absl::Status s = services::ReadStream<v1::ListFramesResponse>(
+        "store.ListFrames", &ctx, reader.get(), [&](const v1::ListFramesResponse& item) {
+          const v1::Frame& f = item.frame();
+          if (f.has_step() && f.step() == job.step) now[f.window_index()] = f.frame_id();
+          return true;
+        });
     if (!s.ok()) error = std::string(s.message());
     if (now.size() > frames.size()) last_growth = Clock::now();
     frames = std::move(now);
@@ -151,9 +152,7 @@ void LabelingBackend::LabelWindow(const Job& job) {
       l->set_copied_from_window_start(index != 0);
     }
   }
-  auto stored = services::UnaryCall<v1::PutLabelsResponse>(
-      "store.PutLabels", options_.deadline_ms,
-      [&](grpc::ClientContext* c, v1::PutLabelsResponse* out) { return store_->PutLabels(c, put, out); });
+  auto stored = services::Call("store.PutLabels", options_.deadline_ms, *store_, &v1::StoreService::StubInterface::PutLabels, put);
   if (!stored.ok()) {
     log_(Fields({{"event", "labels_not_stored"}, {"episode_id", job.episode_id}, {"step", job.step},
                  {"error", std::string(stored.status().message())}}));

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "services/common/server.h"
+#include "services/common/timestamp.h"
 
 namespace concepttree::services {
 namespace {
@@ -66,6 +67,41 @@ void ToResponse(const store::FeatureLookup& lookup, v1::GetFeaturesResponse* out
   out->mutable_missing_frame_ids()->Add(lookup.missing_frame_ids.begin(), lookup.missing_frame_ids.end());
 }
 
+absl::StatusOr<store::AuditQuery> ToAuditQuery(const v1::AuditRequest& req) {
+  using Intervened = store::AuditQuery::Intervened;
+  Intervened intervened = Intervened::kEither;
+  switch (req.intervened()) {
+    case v1::INTERVENTION_FILTER_ANY: break;
+    case v1::INTERVENTION_FILTER_INTERVENED: intervened = Intervened::kYes; break;
+    case v1::INTERVENTION_FILTER_NOT_INTERVENED: intervened = Intervened::kNo; break;
+    default:
+      return absl::InvalidArgumentError(absl::StrCat(
+          "audit.intervened must be INTERVENTION_FILTER_ANY (0), _INTERVENED (1) or _NOT_INTERVENED (2), got ",
+          req.intervened()));
+  }
+  store::AuditQuery q{.episode_id = req.episode_id(),
+                      .robot_id = req.robot_id(),
+                      .model_version = req.model_version(),
+                      .predicted_skill = req.predicted_skill(),
+                      .expected_skill = req.expected_skill(),
+                      .mismatch_only = req.mismatch_only(),
+                      .concept_on_path = req.concept_on_path(),
+                      .intervened = intervened,
+                      .page_size = req.page_size(),
+                      .limit = req.limit()};
+  if (req.has_since()) q.since_ns = TimestampToNs(req.since());
+  if (req.has_until()) q.until_ns = TimestampToNs(req.until());
+  return q;
+}
+
+v1::AuditResponse ToResponse(const store::AuditPage& page) {
+  v1::AuditResponse out;
+  out.mutable_decisions()->Add(page.decisions.begin(), page.decisions.end());
+  out.set_page(page.page);
+  out.set_last(page.last);
+  return out;
+}
+
 }  // namespace
 
 #define CT_STORE_CHECK_CALL(ctx)            \
@@ -75,21 +111,21 @@ void ToResponse(const store::FeatureLookup& lookup, v1::GetFeaturesResponse* out
   } while (0)
 
 grpc::Status StoreServiceImpl::PutConceptSet(grpc::ServerContext* ctx, const v1::PutConceptSetRequest* req,
-                                             v1::ConceptSet* out) {
+                                             v1::PutConceptSetResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutConceptSet(req->concept_set()), out);
+  return Reply(store_->PutConceptSet(req->concept_set()), out->mutable_concept_set());
 }
 
-grpc::Status StoreServiceImpl::FreezeConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req,
-                                                v1::ConceptSet* out) {
+grpc::Status StoreServiceImpl::FreezeConceptSet(grpc::ServerContext* ctx, const v1::FreezeConceptSetRequest* req,
+                                                v1::FreezeConceptSetResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->FreezeConceptSet(req->task(), req->version()), out);
+  return Reply(store_->FreezeConceptSet(req->task(), req->version()), out->mutable_concept_set());
 }
 
-grpc::Status StoreServiceImpl::GetConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req,
-                                             v1::ConceptSet* out) {
+grpc::Status StoreServiceImpl::GetConceptSet(grpc::ServerContext* ctx, const v1::GetConceptSetRequest* req,
+                                             v1::GetConceptSetResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetConceptSet(req->task(), req->version()), out);
+  return Reply(store_->GetConceptSet(req->task(), req->version()), out->mutable_concept_set());
 }
 
 grpc::Status StoreServiceImpl::ListConceptSets(grpc::ServerContext* ctx, const v1::ListConceptSetsRequest* req,
@@ -98,16 +134,16 @@ grpc::Status StoreServiceImpl::ListConceptSets(grpc::ServerContext* ctx, const v
   return ReplyList(store_->ListConceptSets(req->task()), out->mutable_concept_sets());
 }
 
-grpc::Status StoreServiceImpl::PutSkillLibrary(grpc::ServerContext* ctx, const v1::SkillLibrary* req,
-                                               v1::SkillLibrary* out) {
+grpc::Status StoreServiceImpl::PutSkillLibrary(grpc::ServerContext* ctx, const v1::PutSkillLibraryRequest* req,
+                                               v1::PutSkillLibraryResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutSkillLibrary(*req), out);
+  return Reply(store_->PutSkillLibrary(req->library()), out->mutable_library());
 }
 
 grpc::Status StoreServiceImpl::GetSkillLibrary(grpc::ServerContext* ctx, const v1::GetSkillLibraryRequest* req,
-                                               v1::SkillLibrary* out) {
+                                               v1::GetSkillLibraryResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetSkillLibrary(req->task()), out);
+  return Reply(store_->GetSkillLibrary(req->task()), out->mutable_library());
 }
 
 grpc::Status StoreServiceImpl::ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest*,
@@ -146,23 +182,23 @@ absl::Status CheckImportPath(const std::string& root_dir, const std::string& req
 }  // namespace
 
 grpc::Status StoreServiceImpl::ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req,
-                                             v1::Episode* out) {
+                                             v1::ImportEpisodeResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
   if (req->path().empty()) return ToGrpcStatus(absl::InvalidArgumentError("import_episode.path is empty"));
   if (!options_.import_root.empty())
     if (absl::Status s = CheckImportPath(options_.import_root, req->path()); !s.ok()) return ToGrpcStatus(s);
-  return Reply(store_->ImportEpisodeDir(req->path(), req->episode_id(), req->robot_id()), out);
+  return Reply(store_->ImportEpisodeDir(req->path(), req->episode_id(), req->robot_id()), out->mutable_episode());
 }
 
-grpc::Status StoreServiceImpl::CreateEpisode(grpc::ServerContext* ctx, const v1::Episode* req, v1::Episode* out) {
+grpc::Status StoreServiceImpl::CreateEpisode(grpc::ServerContext* ctx, const v1::CreateEpisodeRequest* req, v1::CreateEpisodeResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->CreateEpisode(*req), out);
+  return Reply(store_->CreateEpisode(req->episode()), out->mutable_episode());
 }
 
 grpc::Status StoreServiceImpl::GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req,
-                                          v1::Episode* out) {
+                                          v1::GetEpisodeResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetEpisode(req->episode_id()), out);
+  return Reply(store_->GetEpisode(req->episode_id()), out->mutable_episode());
 }
 
 grpc::Status StoreServiceImpl::ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,
@@ -171,21 +207,23 @@ grpc::Status StoreServiceImpl::ListEpisodes(grpc::ServerContext* ctx, const v1::
   return ReplyList(store_->ListEpisodes(req->task(), req->split()), out->mutable_episodes());
 }
 
-grpc::Status StoreServiceImpl::PutFrame(grpc::ServerContext* ctx, const v1::Frame* req, v1::Frame* out) {
+grpc::Status StoreServiceImpl::PutFrame(grpc::ServerContext* ctx, const v1::PutFrameRequest* req, v1::PutFrameResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutFrame(*req), out);
+  return Reply(store_->PutFrame(req->frame()), out->mutable_frame());
 }
 
-grpc::Status StoreServiceImpl::GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::Frame* out) {
+grpc::Status StoreServiceImpl::GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::GetFrameResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetFrame(req->frame_id()), out);
+  return Reply(store_->GetFrame(req->frame_id()), out->mutable_frame());
 }
 
 grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
-                                          grpc::ServerWriter<v1::Frame>* writer) {
+                                          grpc::ServerWriter<v1::ListFramesResponse>* writer) {
   CT_STORE_CHECK_CALL(ctx);
+  v1::ListFramesResponse item;
   absl::Status s = store_->ListFrames(ToFrameQuery(*req), [&](const v1::Frame& f) -> absl::Status {
-    if (ctx->IsCancelled() || !writer->Write(f)) return ClientGone();
+    *item.mutable_frame() = f;
+    if (ctx->IsCancelled() || !writer->Write(item)) return ClientGone();
     return absl::OkStatus();
   });
   return ToGrpcStatus(s);
@@ -228,10 +266,10 @@ grpc::Status StoreServiceImpl::GetFeatures(grpc::ServerContext* ctx, const v1::G
 }
 
 grpc::Status StoreServiceImpl::PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req,
-                                        v1::ModelInfo* out) {
+                                        v1::PutModelResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
   if (!req->has_model()) return ToGrpcStatus(absl::InvalidArgumentError("put_model.model is missing"));
-  return Reply(store_->PutModel(req->info(), req->model(), req->activate()), out);
+  return Reply(store_->PutModel(req->info(), req->model(), req->activate()), out->mutable_model());
 }
 
 grpc::Status StoreServiceImpl::GetModel(grpc::ServerContext* ctx, const v1::GetModelRequest* req,
@@ -257,34 +295,36 @@ grpc::Status StoreServiceImpl::ListModels(grpc::ServerContext* ctx, const v1::Li
 }
 
 grpc::Status StoreServiceImpl::ActivateModel(grpc::ServerContext* ctx, const v1::ActivateModelRequest* req,
-                                             v1::ModelInfo* out) {
+                                             v1::ActivateModelResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->ActivateModel(req->model_version()), out);
+  return Reply(store_->ActivateModel(req->model_version()), out->mutable_model());
 }
 
-grpc::Status StoreServiceImpl::PutDecision(grpc::ServerContext* ctx, const v1::Decision* req, v1::Decision* out) {
+grpc::Status StoreServiceImpl::PutDecision(grpc::ServerContext* ctx, const v1::PutDecisionRequest* req, v1::PutDecisionResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutDecision(*req), out);
+  return Reply(store_->PutDecision(req->decision()), out->mutable_decision());
 }
 
 grpc::Status StoreServiceImpl::GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req,
-                                           v1::Decision* out) {
+                                           v1::GetDecisionResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetDecision(req->decision_id()), out);
+  return Reply(store_->GetDecision(req->decision_id()), out->mutable_decision());
 }
 
 grpc::Status StoreServiceImpl::Audit(grpc::ServerContext* ctx, const v1::AuditRequest* req,
-                                     grpc::ServerWriter<v1::AuditPage>* writer) {
+                                     grpc::ServerWriter<v1::AuditResponse>* writer) {
   CT_STORE_CHECK_CALL(ctx);
-  absl::Status s = store_->Audit(*req, [&](const v1::AuditPage& page) -> absl::Status {
-    if (ctx->IsCancelled() || !writer->Write(page)) return ClientGone();
+  absl::StatusOr<store::AuditQuery> query = ToAuditQuery(*req);
+  if (!query.ok()) return ToGrpcStatus(query.status());
+  absl::Status s = store_->Audit(*query, [&](const store::AuditPage& page) -> absl::Status {
+    if (ctx->IsCancelled() || !writer->Write(ToResponse(page))) return ClientGone();
     return absl::OkStatus();
   });
   return ToGrpcStatus(s);
 }
 
 grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::BackupRequest*,
-                                      grpc::ServerWriter<v1::BackupChunk>* writer) {
+                                      grpc::ServerWriter<v1::BackupResponse>* writer) {
   CT_STORE_CHECK_CALL(ctx);
   char tmpl[] = "/tmp/ct_store_backup_XXXXXX";
   if (mkdtemp(tmpl) == nullptr) return ToGrpcStatus(absl::UnavailableError("cannot create a directory for the backup"));
@@ -300,7 +340,7 @@ grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::Backup
       in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
       const std::streamsize n = in.gcount();
       if (n <= 0) break;
-      v1::BackupChunk chunk;
+      v1::BackupResponse chunk;
       chunk.set_data(buffer.data(), static_cast<size_t>(n));
       chunk.set_total_bytes(total);
       if (ctx->IsCancelled() || !writer->Write(chunk)) s = ClientGone();
@@ -311,10 +351,10 @@ grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::Backup
   return ToGrpcStatus(s);
 }
 
-grpc::Status StoreServiceImpl::PutIntervention(grpc::ServerContext* ctx, const v1::Intervention* req,
-                                               v1::Intervention* out) {
+grpc::Status StoreServiceImpl::PutIntervention(grpc::ServerContext* ctx, const v1::PutInterventionRequest* req,
+                                               v1::PutInterventionResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutIntervention(*req), out);
+  return Reply(store_->PutIntervention(req->intervention()), out->mutable_intervention());
 }
 
 grpc::Status StoreServiceImpl::ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
@@ -323,9 +363,9 @@ grpc::Status StoreServiceImpl::ListInterventions(grpc::ServerContext* ctx, const
   return ReplyList(store_->ListInterventions(req->decision_id()), out->mutable_interventions());
 }
 
-grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::Override* req, v1::Override* out) {
+grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::PutOverrideRequest* req, v1::PutOverrideResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutOverride(*req), out);
+  return Reply(store_->PutOverride(req->record()), out->mutable_record());
 }
 
 grpc::Status StoreServiceImpl::ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
@@ -334,10 +374,10 @@ grpc::Status StoreServiceImpl::ListOverrides(grpc::ServerContext* ctx, const v1:
   return ReplyList(store_->ListOverrides(req->decision_id()), out->mutable_overrides());
 }
 
-grpc::Status StoreServiceImpl::PutCommand(grpc::ServerContext* ctx, const v1::CommandResult* req,
-                                          v1::CommandResult* out) {
+grpc::Status StoreServiceImpl::PutCommand(grpc::ServerContext* ctx, const v1::PutCommandRequest* req,
+                                          v1::PutCommandResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutCommand(*req), out);
+  return Reply(store_->PutCommand(req->command()), out->mutable_command());
 }
 
 grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
@@ -346,16 +386,16 @@ grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::
   return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id(), req->unresolved_only()), out->mutable_commands());
 }
 
-grpc::Status StoreServiceImpl::PutEpisodeReport(grpc::ServerContext* ctx, const v1::EpisodeReport* req,
-                                                v1::EpisodeReport* out) {
+grpc::Status StoreServiceImpl::PutEpisodeReport(grpc::ServerContext* ctx, const v1::PutEpisodeReportRequest* req,
+                                                v1::PutEpisodeReportResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->PutEpisodeReport(*req), out);
+  return Reply(store_->PutEpisodeReport(req->report()), out->mutable_report());
 }
 
 grpc::Status StoreServiceImpl::GetEpisodeReport(grpc::ServerContext* ctx, const v1::GetEpisodeReportRequest* req,
-                                                v1::EpisodeReport* out) {
+                                                v1::GetEpisodeReportResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
-  return Reply(store_->GetEpisodeReport(req->episode_id()), out);
+  return Reply(store_->GetEpisodeReport(req->episode_id()), out->mutable_report());
 }
 
 #undef CT_STORE_CHECK_CALL

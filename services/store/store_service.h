@@ -35,28 +35,28 @@ class StoreServiceImpl final : public v1::StoreService::Service {
       : store_(store), options_(std::move(options)) {}
 
   grpc::Status PutConceptSet(grpc::ServerContext* ctx, const v1::PutConceptSetRequest* req,
-                             v1::ConceptSet* out) override;
-  grpc::Status FreezeConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req, v1::ConceptSet* out) override;
-  grpc::Status GetConceptSet(grpc::ServerContext* ctx, const v1::ConceptSetRef* req, v1::ConceptSet* out) override;
+                             v1::PutConceptSetResponse* out) override;
+  grpc::Status FreezeConceptSet(grpc::ServerContext* ctx, const v1::FreezeConceptSetRequest* req, v1::FreezeConceptSetResponse* out) override;
+  grpc::Status GetConceptSet(grpc::ServerContext* ctx, const v1::GetConceptSetRequest* req, v1::GetConceptSetResponse* out) override;
   grpc::Status ListConceptSets(grpc::ServerContext* ctx, const v1::ListConceptSetsRequest* req,
                                v1::ListConceptSetsResponse* out) override;
-  grpc::Status PutSkillLibrary(grpc::ServerContext* ctx, const v1::SkillLibrary* req, v1::SkillLibrary* out) override;
+  grpc::Status PutSkillLibrary(grpc::ServerContext* ctx, const v1::PutSkillLibraryRequest* req, v1::PutSkillLibraryResponse* out) override;
   grpc::Status GetSkillLibrary(grpc::ServerContext* ctx, const v1::GetSkillLibraryRequest* req,
-                               v1::SkillLibrary* out) override;
+                               v1::GetSkillLibraryResponse* out) override;
   grpc::Status ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest* req, v1::ListTasksResponse* out) override;
 
-  grpc::Status ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req, v1::Episode* out) override;
+  grpc::Status ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req, v1::ImportEpisodeResponse* out) override;
   grpc::Status Backup(grpc::ServerContext* ctx, const v1::BackupRequest* req,
-                      grpc::ServerWriter<v1::BackupChunk>* writer) override;
-  grpc::Status CreateEpisode(grpc::ServerContext* ctx, const v1::Episode* req, v1::Episode* out) override;
-  grpc::Status GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req, v1::Episode* out) override;
+                      grpc::ServerWriter<v1::BackupResponse>* writer) override;
+  grpc::Status CreateEpisode(grpc::ServerContext* ctx, const v1::CreateEpisodeRequest* req, v1::CreateEpisodeResponse* out) override;
+  grpc::Status GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req, v1::GetEpisodeResponse* out) override;
   grpc::Status ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,
                             v1::ListEpisodesResponse* out) override;
 
-  grpc::Status PutFrame(grpc::ServerContext* ctx, const v1::Frame* req, v1::Frame* out) override;
-  grpc::Status GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::Frame* out) override;
+  grpc::Status PutFrame(grpc::ServerContext* ctx, const v1::PutFrameRequest* req, v1::PutFrameResponse* out) override;
+  grpc::Status GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::GetFrameResponse* out) override;
   grpc::Status ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
-                          grpc::ServerWriter<v1::Frame>* writer) override;
+                          grpc::ServerWriter<v1::ListFramesResponse>* writer) override;
 
   grpc::Status PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req, v1::PutLabelsResponse* out) override;
   grpc::Status ListLabels(grpc::ServerContext* ctx, const v1::ListLabelsRequest* req,
@@ -67,30 +67,30 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status GetFeatures(grpc::ServerContext* ctx, const v1::GetFeaturesRequest* req,
                            v1::GetFeaturesResponse* out) override;
 
-  grpc::Status PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req, v1::ModelInfo* out) override;
+  grpc::Status PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req, v1::PutModelResponse* out) override;
   grpc::Status GetModel(grpc::ServerContext* ctx, const v1::GetModelRequest* req, v1::GetModelResponse* out) override;
   grpc::Status ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
                           v1::ListModelsResponse* out) override;
   grpc::Status ActivateModel(grpc::ServerContext* ctx, const v1::ActivateModelRequest* req,
-                             v1::ModelInfo* out) override;
+                             v1::ActivateModelResponse* out) override;
 
-  grpc::Status PutDecision(grpc::ServerContext* ctx, const v1::Decision* req, v1::Decision* out) override;
-  grpc::Status GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req, v1::Decision* out) override;
+  grpc::Status PutDecision(grpc::ServerContext* ctx, const v1::PutDecisionRequest* req, v1::PutDecisionResponse* out) override;
+  grpc::Status GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req, v1::GetDecisionResponse* out) override;
   grpc::Status Audit(grpc::ServerContext* ctx, const v1::AuditRequest* req,
-                     grpc::ServerWriter<v1::AuditPage>* writer) override;
-  grpc::Status PutIntervention(grpc::ServerContext* ctx, const v1::Intervention* req, v1::Intervention* out) override;
+                     grpc::ServerWriter<v1::AuditResponse>* writer) override;
+  grpc::Status PutIntervention(grpc::ServerContext* ctx, const v1::PutInterventionRequest* req, v1::PutInterventionResponse* out) override;
   grpc::Status ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
                                  v1::ListInterventionsResponse* out) override;
-  grpc::Status PutOverride(grpc::ServerContext* ctx, const v1::Override* req, v1::Override* out) override;
+  grpc::Status PutOverride(grpc::ServerContext* ctx, const v1::PutOverrideRequest* req, v1::PutOverrideResponse* out) override;
   grpc::Status ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
                              v1::ListOverridesResponse* out) override;
-  grpc::Status PutCommand(grpc::ServerContext* ctx, const v1::CommandResult* req, v1::CommandResult* out) override;
+  grpc::Status PutCommand(grpc::ServerContext* ctx, const v1::PutCommandRequest* req, v1::PutCommandResponse* out) override;
   grpc::Status ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
                             v1::ListCommandsResponse* out) override;
-  grpc::Status PutEpisodeReport(grpc::ServerContext* ctx, const v1::EpisodeReport* req,
-                                v1::EpisodeReport* out) override;
+  grpc::Status PutEpisodeReport(grpc::ServerContext* ctx, const v1::PutEpisodeReportRequest* req,
+                                v1::PutEpisodeReportResponse* out) override;
   grpc::Status GetEpisodeReport(grpc::ServerContext* ctx, const v1::GetEpisodeReportRequest* req,
-                                v1::EpisodeReport* out) override;
+                                v1::GetEpisodeReportResponse* out) override;
 
  private:
   store::Store* store_;

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/encoder/encoder.h"
 #include "common/pipeline/concept_tree.h"
+#include "common/pipeline/encoder_record.h"
 #include "common/pipeline/frames.h"
 #include "common/pipeline/training_data.h"
 #include "common/util/status_macros.h"

@@ -44,7 +44,6 @@ struct TrainerBackend {
   std::function<absl::StatusOr<v1::ModelInfo>(const v1::PutModelRequest&)> put_model;
   // store.ActivateModel, then tell the concept and policy services to reload.
   std::function<absl::StatusOr<v1::ModelInfo>(const std::string& version)> activate;
-  std::function<absl::StatusOr<std::vector<v1::ModelInfo>>(const std::string& task)> list_models;
 };
 
 class TrainerEngine {
@@ -65,7 +64,6 @@ class TrainerEngine {
   absl::Status Watch(const std::string& job_id, const std::function<bool(const v1::TrainingJob&)>& on_update,
                      const std::function<bool()>& is_cancelled);
   absl::StatusOr<v1::ModelInfo> Activate(const std::string& version) { return backend_.activate(version); }
-  absl::StatusOr<std::vector<v1::ModelInfo>> ListModels(const std::string& task) { return backend_.list_models(task); }
   void Stop();
 
  private:

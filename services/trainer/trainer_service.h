@@ -18,13 +18,11 @@ TrainerBackend MakeGrpcTrainerBackend(std::shared_ptr<v1::StoreService::StubInte
 class TrainerServiceImpl final : public v1::TrainerService::Service {
  public:
   explicit TrainerServiceImpl(TrainerEngine* engine) : engine_(engine) {}
-  grpc::Status StartTraining(grpc::ServerContext*, const v1::StartTrainingRequest*, v1::TrainingJob*) override;
-  grpc::Status WatchJob(grpc::ServerContext*, const v1::WatchJobRequest*, grpc::ServerWriter<v1::TrainingJob>*) override;
-  grpc::Status CancelJob(grpc::ServerContext*, const v1::CancelJobRequest*, v1::TrainingJob*) override;
-  grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::TrainingJob*) override;
-  grpc::Status ListModels(grpc::ServerContext*, const v1::TrainerListModelsRequest*,
-                          v1::TrainerListModelsResponse*) override;
-  grpc::Status Activate(grpc::ServerContext*, const v1::TrainerActivateRequest*, v1::ModelInfo*) override;
+  grpc::Status StartTraining(grpc::ServerContext*, const v1::StartTrainingRequest*, v1::StartTrainingResponse*) override;
+  grpc::Status WatchJob(grpc::ServerContext*, const v1::WatchJobRequest*, grpc::ServerWriter<v1::WatchJobResponse>*) override;
+  grpc::Status CancelJob(grpc::ServerContext*, const v1::CancelJobRequest*, v1::CancelJobResponse*) override;
+  grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::GetJobResponse*) override;
+  grpc::Status DeployModel(grpc::ServerContext*, const v1::DeployModelRequest*, v1::DeployModelResponse*) override;
 
  private:
   TrainerEngine* engine_;

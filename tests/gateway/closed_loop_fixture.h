@@ -17,6 +17,7 @@
 
 #include "common/encoder/encoder.h"
 #include "common/pipeline/concept_tree.h"
+#include "common/pipeline/encoder_record.h"
 #include "common/pipeline/frames.h"
 #include "common/sim/task.h"
 #include "common/store/store.h"
@@ -210,8 +211,10 @@ class ClosedLoop : public ::testing::Test {
     {
       grpc::ClientContext ctx;
       SetDeadline(&ctx, 10000);
-      v1::SkillLibrary out;
-      const grpc::Status st = store_->PutSkillLibrary(&ctx, lib, &out);
+      v1::PutSkillLibraryRequest put;
+      *put.mutable_library() = lib;
+      v1::PutSkillLibraryResponse out;
+      const grpc::Status st = store_->PutSkillLibrary(&ctx, put, &out);
       ASSERT_TRUE(st.ok()) << st.error_message();
     }
     auto model = TrainOnTheCell();
@@ -223,10 +226,10 @@ class ClosedLoop : public ::testing::Test {
       req.set_activate(true);
       grpc::ClientContext ctx;
       SetDeadline(&ctx, 30000);
-      v1::ModelInfo info;
+      v1::PutModelResponse info;
       const grpc::Status st = store_->PutModel(&ctx, req, &info);
       ASSERT_TRUE(st.ok()) << st.error_message();
-      model_version_ = new std::string(info.model_version());
+      model_version_ = new std::string(info.model().model_version());
     }
     sims_ = new std::vector<Child>;
     StartController(kRobot, "none", 0);
@@ -294,10 +297,10 @@ class ClosedLoop : public ::testing::Test {
   static v1::EpisodeReport Run(const v1::RunEpisodeRequest& req) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 120000);
-    v1::EpisodeReport rep;
+    v1::RunEpisodeResponse rep;
     const grpc::Status st = gateway_->RunEpisode(&ctx, req, &rep);
     EXPECT_TRUE(st.ok()) << st.error_message() << "\ngateway log:\n" << Tail(stack_->data_dir() + "/gateway.log");
-    return rep;
+    return rep.report();
   }
 
   static std::vector<v1::Decision> Audit(const std::string& episode_id, bool mismatch_only = false) {
@@ -308,7 +311,7 @@ class ClosedLoop : public ::testing::Test {
     SetDeadline(&ctx, 10000);
     auto reader = store_->Audit(&ctx, ar);
     std::vector<v1::Decision> out;
-    v1::AuditPage page;
+    v1::AuditResponse page;
     while (reader->Read(&page))
       for (const auto& d : page.decisions()) out.push_back(d);
     EXPECT_TRUE(reader->Finish().ok());
@@ -320,9 +323,9 @@ class ClosedLoop : public ::testing::Test {
     req.set_command_id(command_id);
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::CommandResult r;
+    v1::GetResultResponse r;
     EXPECT_TRUE(gateway_->GetResult(&ctx, req, &r).ok());
-    return r;
+    return r.result();
   }
 
   static std::vector<v1::CommandResult> StoredCommands(const std::string& episode_id) {
@@ -411,10 +414,10 @@ class ClosedLoop : public ::testing::Test {
     req.set_episode_id(rep.episode_id());
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::EpisodeReport stored;
+    v1::GetEpisodeReportResponse stored;
     const grpc::Status st = store_->GetEpisodeReport(&ctx, req, &stored);
     ASSERT_TRUE(st.ok()) << st.error_message();
-    EXPECT_EQ(stored.SerializeAsString(), rep.SerializeAsString()) << stored.ShortDebugString();
+    EXPECT_EQ(stored.report().SerializeAsString(), rep.SerializeAsString()) << stored.ShortDebugString();
   }
 
   inline static testing::LocalStack* stack_ = nullptr;

@@ -40,10 +40,11 @@ TEST_F(ClosedLoop, EvaluationEpisode) {
   {
     v1::GetEpisodeRequest gr;
     gr.set_episode_id(rep.episode_id());
-    v1::Episode e;
+    v1::GetEpisodeResponse got;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    ASSERT_TRUE(store_->GetEpisode(&ctx, gr, &e).ok());
+    ASSERT_TRUE(store_->GetEpisode(&ctx, gr, &got).ok());
+    const v1::Episode& e = got.episode();
     EXPECT_EQ(e.split(), "evaluation");
     EXPECT_EQ(e.robot_id(), kRobot);
     ASSERT_EQ(e.steps_size(), static_cast<int>(expert.size()));
@@ -60,8 +61,9 @@ TEST_F(ClosedLoop, EvaluationEpisode) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 20000);
     auto reader = store_->ListFrames(&ctx, lr);
-    v1::Frame f;
-    while (reader->Read(&f)) {
+    v1::ListFramesResponse item;
+    while (reader->Read(&item)) {
+      const v1::Frame& f = item.frame();
       ++per_step[f.step()];
       EXPECT_GE(f.window_index(), 0);
       EXPECT_LT(f.window_index(), 50);
@@ -100,8 +102,9 @@ TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
   std::string override_id;
   std::thread op([&] {
     auto reader = gateway_->WatchEpisode(&watch_ctx, WatchEverythingKept());
-    v1::EpisodeEvent ev;
-    while (reader->Read(&ev)) {
+    v1::WatchEpisodeResponse item;
+    while (reader->Read(&item)) {
+      const v1::EpisodeEvent& ev = item.event();
       if (ev.episode_id() != "supervised-1") continue;
       if (ev.kind() == v1::EPISODE_EVENT_AWAITING_APPROVAL && ev.step() == 0) {
         v1::ApproveRequest ap;
@@ -170,8 +173,9 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
   std::vector<int> codes;
   std::thread op([&] {
     auto reader = gateway_->WatchEpisode(&watch_ctx, WatchEverythingKept());
-    v1::EpisodeEvent ev;
-    while (reader->Read(&ev)) {
+    v1::WatchEpisodeResponse item;
+    while (reader->Read(&item)) {
+      const v1::EpisodeEvent& ev = item.event();
       if (ev.episode_id() != "supervised-cli") continue;
       if (ev.kind() == v1::EPISODE_EVENT_AWAITING_APPROVAL) {
         auto [code, out] =
@@ -266,8 +270,11 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
     grpc::ClientContext c2;
     SetDeadline(&c2, 20000);
     auto reader = store_->ListFrames(&c2, fr);
-    v1::Frame f;
-    while (reader->Read(&f)) first[f.step()] = f;
+    v1::ListFramesResponse item;
+    while (reader->Read(&item)) {
+      const v1::Frame& f = item.frame();
+      first[f.step()] = f;
+    }
     EXPECT_TRUE(reader->Finish().ok());
     if (first.size() == expert.size()) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -302,9 +309,9 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
     grpc::ClientContext c4;
     SetDeadline(&c4, 20000);
     auto reader = store_->ListFrames(&c4, fr);
-    v1::Frame f;
+    v1::ListFramesResponse item;
     stored_frames = 0;
-    while (reader->Read(&f)) ++stored_frames;
+    while (reader->Read(&item)) ++stored_frames;
     EXPECT_TRUE(reader->Finish().ok());
     if (stored_frames > 0 && static_cast<int64_t>(by_frame.size()) == stored_frames &&
         stored_frames == static_cast<int64_t>(expert.size()) * sim::kWindowFrames)

@@ -28,7 +28,7 @@ using testing::Clock;
 
 class FakeLink : public ControllerLink {
  public:
-  bool Send(const v1::GatewayMessage& m, bool urgent) override {
+  bool Send(const v1::ControllerSessionResponse& m, bool urgent) override {
     std::lock_guard<std::mutex> lock(mu_);
     if (closed_) return false;
     if (urgent)
@@ -43,14 +43,14 @@ class FakeLink : public ControllerLink {
     if (!closed_) close_status_ = s;
     closed_ = true;
   }
-  std::optional<v1::GatewayMessage> Pop() {
+  std::optional<v1::ControllerSessionResponse> Pop() {
     std::lock_guard<std::mutex> lock(mu_);
     if (inbox_.empty()) return std::nullopt;
     auto m = inbox_.front();
     inbox_.pop_front();
     return m;
   }
-  std::vector<v1::GatewayMessage> All() {
+  std::vector<v1::ControllerSessionResponse> All() {
     std::lock_guard<std::mutex> lock(mu_);
     return all_;
   }
@@ -71,8 +71,8 @@ class FakeLink : public ControllerLink {
 
  private:
   std::mutex mu_;
-  std::deque<v1::GatewayMessage> inbox_;
-  std::vector<v1::GatewayMessage> all_;
+  std::deque<v1::ControllerSessionResponse> inbox_;
+  std::vector<v1::ControllerSessionResponse> all_;
   bool closed_ = false;
   absl::Status close_status_;
 };
@@ -110,11 +110,11 @@ class FakeController {
   void Silence() { silent_ = true; }
 
  private:
-  void Send(const v1::ControllerMessage& m) {
+  void Send(const v1::ControllerSessionRequest& m) {
     if (!silent_) (void)core_->OnMessage(session_, m);
   }
   void Update(const std::string& id, v1::CommandState st, const std::string& reason = "", bool complete = false) {
-    v1::ControllerMessage m;
+    v1::ControllerSessionRequest m;
     m.mutable_update()->set_command_id(id);
     m.mutable_update()->set_state(st);
     m.mutable_update()->set_reason(reason);
@@ -128,14 +128,14 @@ class FakeController {
     Clock::time_point done_at;
     while (!stop_) {
       if (script_.heartbeat && Clock::now() >= next_beat) {
-        v1::ControllerMessage hb;
+        v1::ControllerSessionRequest hb;
         hb.mutable_heartbeat()->set_at_observation_pose(!running);
         Send(hb);
         next_beat = Clock::now() + std::chrono::milliseconds(10);
       }
       while (auto m = link_->Pop()) {
         if (m->has_begin_episode()) {
-          v1::ControllerMessage r;
+          v1::ControllerSessionRequest r;
           r.mutable_ready()->set_episode_id(m->begin_episode().episode_id());
           r.mutable_ready()->set_ok(true);
           r.mutable_ready()->set_at_observation_pose(true);
@@ -153,7 +153,7 @@ class FakeController {
           if (running) Update(running->command_id(), v1::COMMAND_STATE_CANCELED, "e-stop");
           running.reset();
           if (script_.acknowledge_estop) {
-            v1::ControllerMessage ack;
+            v1::ControllerSessionRequest ack;
             ack.mutable_estop_ack()->set_estop_id(m->estop().estop_id());
             Send(ack);
           }
@@ -167,7 +167,7 @@ class FakeController {
           Update(running->command_id(), v1::COMMAND_STATE_SUCCEEDED, "", skill == script_.complete_after_skill);
         running.reset();
       } else if (running) {
-        v1::ControllerMessage m;
+        v1::ControllerSessionRequest m;
         m.mutable_update()->set_command_id(running->command_id());
         m.mutable_update()->set_state(v1::COMMAND_STATE_EXECUTING);
         m.mutable_update()->set_progress(0.5);

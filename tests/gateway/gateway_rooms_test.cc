@@ -26,7 +26,7 @@ using std::chrono::milliseconds;
 
 class NullLink : public ControllerLink {
  public:
-  bool Send(const v1::GatewayMessage&, bool) override {
+  bool Send(const v1::ControllerSessionResponse&, bool) override {
     std::lock_guard<std::mutex> lock(mu_);
     ++sent_;
     return !closed_;

@@ -171,7 +171,7 @@ TEST(GatewayCore, AnEStoppedRobotStaysStoppedWhenItReconnects) {
   ASSERT_TRUE(core.Register(reg, link).ok());
   // Heartbeats (every 20 ms here) may interleave under load; what matters is the order of the
   // rest: the acceptance, then the latched e-stop, and nothing else.
-  std::vector<v1::GatewayMessage> all;
+  std::vector<v1::ControllerSessionResponse> all;
   for (const auto& m : link->All())
     if (!m.has_heartbeat()) all.push_back(m);
   ASSERT_EQ(all.size(), 2u);
@@ -296,7 +296,7 @@ TEST(GatewayCore, AStopIsAcknowledgedOrTheControllerLosesItsSession) {
     if (m.has_estop()) deaf_stop_id = m.estop().estop_id();
   ASSERT_FALSE(deaf_stop_id.empty());
   // An acknowledgement of some other stop counts for nothing.
-  v1::ControllerMessage wrong;
+  v1::ControllerSessionRequest wrong;
   wrong.mutable_estop_ack()->set_estop_id("not-" + deaf_stop_id);
   ASSERT_TRUE(core.OnMessage(deaf.session(), wrong).ok());
   EXPECT_FALSE(RobotIn(core, "r2").estop_acknowledged());

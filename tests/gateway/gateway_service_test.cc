@@ -105,9 +105,9 @@ class GatewayService : public ::testing::Test {
     host_->Shutdown();
   }
 
-  using Stream = grpc::ClientReaderWriter<v1::ControllerMessage, v1::GatewayMessage>;
-  static v1::ControllerMessage Register(const std::string& robot, int heartbeat_ms = 50) {
-    v1::ControllerMessage m;
+  using Stream = grpc::ClientReaderWriter<v1::ControllerSessionRequest, v1::ControllerSessionResponse>;
+  static v1::ControllerSessionRequest Register(const std::string& robot, int heartbeat_ms = 50) {
+    v1::ControllerSessionRequest m;
     m.mutable_register_()->set_robot_id(robot);
     m.mutable_register_()->add_skills("open(box)");
     m.mutable_register_()->set_heartbeat_ms(heartbeat_ms);
@@ -131,9 +131,9 @@ class GatewayService : public ::testing::Test {
     req.set_mode(mode);
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 20000);
-    v1::EpisodeReport rep;
+    v1::RunEpisodeResponse rep;
     *status = stub_->RunEpisode(&ctx, req, &rep);
-    return rep;
+    return rep.report();
   }
 
   FakePeers peers_;
@@ -147,7 +147,7 @@ TEST_F(GatewayService, SecondControllerForTheSameRobotIsRefused) {
   grpc::ClientContext c1;
   auto s1 = stub_->ControllerSession(&c1);
   ASSERT_TRUE(s1->Write(Register("r1", 1000)));
-  v1::GatewayMessage in;
+  v1::ControllerSessionResponse in;
   ASSERT_TRUE(s1->Read(&in));
   ASSERT_TRUE(in.has_accepted());
   EXPECT_FALSE(in.accepted().session_id().empty());
@@ -180,10 +180,10 @@ TEST_F(GatewayService, SecondControllerForTheSameRobotIsRefused) {
 TEST_F(GatewayService, FirstMessageMustRegister) {
   grpc::ClientContext c;
   auto s = stub_->ControllerSession(&c);
-  v1::ControllerMessage hb;
+  v1::ControllerSessionRequest hb;
   hb.mutable_heartbeat();
   ASSERT_TRUE(s->Write(hb));
-  v1::GatewayMessage in;
+  v1::ControllerSessionResponse in;
   EXPECT_FALSE(s->Read(&in));
   EXPECT_EQ(s->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
@@ -192,7 +192,7 @@ TEST_F(GatewayService, ASilentControllerIsMarkedLostAndItsStreamEnds) {
   grpc::ClientContext c;
   auto s = stub_->ControllerSession(&c);
   ASSERT_TRUE(s->Write(Register("quiet", 50)));
-  v1::GatewayMessage in;
+  v1::ControllerSessionResponse in;
   ASSERT_TRUE(s->Read(&in));
   ASSERT_TRUE(in.has_accepted());
   EXPECT_EQ(in.accepted().lost_after_ms(), 150);
@@ -248,10 +248,11 @@ TEST_F(GatewayService, EStopLatchesUntilReset) {
     v1::GetResultRequest gr;
     gr.set_command_id(report.steps(0).command_id());
     for (int i = 0; i < 2; ++i) {
-      v1::CommandResult res;
+      v1::GetResultResponse got;
       grpc::ClientContext ctx;
       SetDeadline(&ctx, 2000);
-      ASSERT_TRUE(stub_->GetResult(&ctx, gr, &res).ok());
+      ASSERT_TRUE(stub_->GetResult(&ctx, gr, &got).ok());
+      const v1::CommandResult& res = got.result();
       EXPECT_EQ(res.state(), v1::COMMAND_STATE_CANCELED);
       EXPECT_THAT(res.reason(), HasSubstr("e-stop"));
     }
@@ -313,10 +314,11 @@ TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx, 5000);
   auto reader = stub_->WatchEpisode(&ctx, wr);
-  v1::EpisodeEvent ev;
+  v1::WatchEpisodeResponse item;
   std::vector<v1::EpisodeEventKind> kinds;
   int64_t last_seq = 0;
-  while (reader->Read(&ev)) {
+  while (reader->Read(&item)) {
+    const v1::EpisodeEvent& ev = item.event();
     kinds.push_back(ev.kind());
     EXPECT_GT(ev.event_sequence(), last_seq);
     last_seq = ev.event_sequence();
@@ -326,13 +328,13 @@ TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
   EXPECT_EQ(kinds.front(), v1::EPISODE_EVENT_STARTED);
   EXPECT_EQ(kinds.back(), v1::EPISODE_EVENT_ENDED);
   {
-    v1::GetEpisodeReportRequest gr;
+    v1::GetRunReportRequest gr;
     gr.set_episode_id(report.episode_id());
-    v1::EpisodeReport again;
+    v1::GetRunReportResponse again;
     grpc::ClientContext c2;
     SetDeadline(&c2, 2000);
-    ASSERT_TRUE(stub_->GetEpisodeReport(&c2, gr, &again).ok());
-    EXPECT_EQ(again.SerializeAsString(), report.SerializeAsString());
+    ASSERT_TRUE(stub_->GetRunReport(&c2, gr, &again).ok());
+    EXPECT_EQ(again.report().SerializeAsString(), report.SerializeAsString());
   }
   client.Stop();
   ct.join();

@@ -82,7 +82,7 @@ TEST_F(ClosedLoopOverTls, RolesHoldOnTheRealStackAndARefusalChangesNothing) {
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::EpisodeReport rep;
+    v1::RunEpisodeResponse rep;
     const grpc::Status s = viewer->RunEpisode(&ctx, Request(v1::EPISODE_MODE_AUTONOMOUS), &rep);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
   }
@@ -99,7 +99,7 @@ TEST_F(ClosedLoopOverTls, RolesHoldOnTheRealStackAndARefusalChangesNothing) {
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::EpisodeReport rep;
+    v1::RunEpisodeResponse rep;
     EXPECT_EQ(GatewayAs(kRobot)->RunEpisode(&ctx, Request(v1::EPISODE_MODE_AUTONOMOUS), &rep).error_code(),
               grpc::StatusCode::PERMISSION_DENIED);
   }
@@ -110,10 +110,10 @@ TEST_F(ClosedLoopOverTls, RolesHoldOnTheRealStackAndARefusalChangesNothing) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
     auto stream = GatewayAs(kRobot)->ControllerSession(&ctx);
-    v1::ControllerMessage m;
+    v1::ControllerSessionRequest m;
     m.mutable_register_()->set_robot_id("panda-impostor");
     ASSERT_TRUE(stream->Write(m));
-    v1::GatewayMessage reply;
+    v1::ControllerSessionResponse reply;
     EXPECT_FALSE(stream->Read(&reply));
     const grpc::Status s = stream->Finish();
     EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
@@ -124,14 +124,15 @@ TEST_F(ClosedLoopOverTls, RolesHoldOnTheRealStackAndARefusalChangesNothing) {
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::StreamStats stats;
+    v1::StreamFramesResponse stats;
     auto ingest = v1::IngestService::NewStub(MakeChannel(stack_->Address("ingest"), As(kRobot)));
     auto writer = ingest->StreamFrames(&ctx, &stats);
-    v1::Frame f;
+    v1::StreamFramesRequest item;
+    v1::Frame& f = *item.mutable_frame();
     f.set_robot_id("panda-impostor");
     f.set_camera_id("side");
     f.set_sequence(1);
-    writer->Write(f);
+    writer->Write(item);
     writer->WritesDone();
     const grpc::Status s = writer->Finish();
     EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();

@@ -13,6 +13,8 @@ endfunction()
 add_library(ct_test_stack local_stack.cc)
 target_link_libraries(ct_test_stack PUBLIC ct_service_common ct_grpc ct_util)
 ct_add_test(NAME service_config_test SOURCES config_test.cc LIBS ct_service_common LABELS "unit")
+# Every RPC has its own request and response message (the API's shape rule).
+ct_add_test(NAME proto_shape_test SOURCES proto_shape_test.cc LIBS ct_grpc LABELS "unit")
 if(TARGET ct_sim)
   ct_add_test(NAME stack_integration_test SOURCES stack_integration_test.cc
     LIBS ct_test_stack ct_sim ct_sim_proto ct_image ct_pipeline ct_grpc LABELS "service")

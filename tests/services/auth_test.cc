@@ -266,7 +266,7 @@ class TlsStore : public ::testing::Test {
 };
 
 TEST_F(TlsStore, OnlyAnOperatorOrServiceWritesAndStrangersDoNotConnect) {
-  v1::ConceptSet out;
+  v1::PutConceptSetResponse out;
   Security anonymous = Load(Certs().dir, "viewer");
   anonymous.tls->cert_pem.clear();
   anonymous.tls->key_pem.clear();

@@ -226,7 +226,7 @@ TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
     put.mutable_concept_set()->add_concepts()->set_name("microwave_door_open");
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 5000);
-    v1::ConceptSet out;
+    v1::PutConceptSetResponse out;
     ASSERT_TRUE(store->PutConceptSet(&ctx, put, &out).ok());
   }
   // Streams that wait for events by design end at the deadline; that is their answer.

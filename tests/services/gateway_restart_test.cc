@@ -90,16 +90,17 @@ TEST(GatewayProcess, ARestartedGatewayReconcilesTheCommandsItsPredecessorLeftOpe
     services::SetDeadline(&ctx, 5000);
     return rpc(&ctx);
   };
-  v1::Episode ep;
-  ep.set_episode_id("ep-killed");
-  ep.set_task("heat-bread");
-  v1::Episode ep_out;
+  v1::CreateEpisodeRequest ep;
+  ep.mutable_episode()->set_episode_id("ep-killed");
+  ep.mutable_episode()->set_task("heat-bread");
+  v1::CreateEpisodeResponse ep_out;
   ASSERT_TRUE(unary([&](grpc::ClientContext* c) { return store->CreateEpisode(c, ep, &ep_out); }).ok());
   const std::pair<const char*, v1::CommandState> rows[] = {{"c-done", v1::COMMAND_STATE_SUCCEEDED},
                                                            {"c-executing", v1::COMMAND_STATE_EXECUTING},
                                                            {"c-pending", v1::COMMAND_STATE_PENDING}};
   for (int i = 0; i < 3; ++i) {
-    v1::CommandResult c;
+    v1::PutCommandRequest put;
+    v1::CommandResult& c = *put.mutable_command();
     c.set_command_id(rows[i].first);
     c.set_episode_id("ep-killed");
     c.set_robot_id("panda-1");
@@ -107,8 +108,8 @@ TEST(GatewayProcess, ARestartedGatewayReconcilesTheCommandsItsPredecessorLeftOpe
     c.set_sequence(i + 1);
     c.set_skill("open(microwave)");
     c.set_state(rows[i].second);
-    v1::CommandResult out;
-    ASSERT_TRUE(unary([&](grpc::ClientContext* ctx) { return store->PutCommand(ctx, c, &out); }).ok());
+    v1::PutCommandResponse out;
+    ASSERT_TRUE(unary([&](grpc::ClientContext* ctx) { return store->PutCommand(ctx, put, &out); }).ok());
   }
 
   s.Kill("gateway");

@@ -52,8 +52,10 @@ v1::TrainingJob WatchToEnd(v1::TrainerService::Stub* trainer, const std::string&
   v1::WatchJobRequest wr;
   wr.set_job_id(job_id);
   auto reader = trainer->WatchJob(&ctx, wr);
-  v1::TrainingJob j, last;
-  while (reader->Read(&j)) {
+  v1::WatchJobResponse item;
+  v1::TrainingJob last;
+  while (reader->Read(&item)) {
+    const v1::TrainingJob& j = item.job();
     updates->push_back(j);
     last = j;
   }
@@ -79,9 +81,10 @@ TEST_F(StackIntegration, WholePath) {
     req.set_robot_id("panda-sim");
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 120000);
-    v1::Episode out;
-    const grpc::Status st = store->ImportEpisode(&ctx, req, &out);
+    v1::ImportEpisodeResponse imported;
+    const grpc::Status st = store->ImportEpisode(&ctx, req, &imported);
     ASSERT_TRUE(st.ok()) << st.error_message();
+    const v1::Episode& out = imported.episode();
     EXPECT_EQ(out.task(), kTask);
     EXPECT_EQ(out.num_frames(), ep->num_frames());
     total_frames += out.num_frames();
@@ -97,7 +100,7 @@ TEST_F(StackIntegration, WholePath) {
     req.set_path(bad);
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
-    v1::Episode out;
+    v1::ImportEpisodeResponse out;
     EXPECT_FALSE(store->ImportEpisode(&ctx, req, &out).ok());
     v1::ListEpisodesRequest lr;
     lr.set_task(kTask);
@@ -119,7 +122,9 @@ TEST_F(StackIntegration, WholePath) {
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
-    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &job).ok());
+    v1::StartTrainingResponse started;
+    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &started).ok());
+    job = started.job();
   }
   std::vector<v1::TrainingJob> updates;
   const v1::TrainingJob done = WatchToEnd(trainer.get(), job.job_id(), &updates);
@@ -144,13 +149,14 @@ TEST_F(StackIntegration, WholePath) {
 
   // 3. Activate.
   {
-    v1::TrainerActivateRequest ar;
+    v1::DeployModelRequest ar;
     ar.set_model_version(v1_version);
-    v1::ModelInfo info;
+    v1::DeployModelResponse deployed;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 30000);
-    const grpc::Status st = trainer->Activate(&ctx, ar, &info);
+    const grpc::Status st = trainer->DeployModel(&ctx, ar, &deployed);
     ASSERT_TRUE(st.ok()) << st.error_message();
+    const v1::ModelInfo& info = deployed.model();
     EXPECT_TRUE(info.active());
   }
 
@@ -170,11 +176,12 @@ TEST_F(StackIntegration, WholePath) {
     pr.set_robot_id("panda-sim");
     pr.mutable_frame()->set_image(*png);
     pr.mutable_frame()->set_encoding(v1::IMAGE_ENCODING_PNG);
-    v1::Decision d;
+    v1::PredictResponse predicted;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 30000);
-    const grpc::Status st = policy->Predict(&ctx, pr, &d);
+    const grpc::Status st = policy->Predict(&ctx, pr, &predicted);
     ASSERT_TRUE(st.ok()) << st.error_message();
+    const v1::Decision& d = predicted.decision();
     EXPECT_EQ(d.model_version(), v1_version);
     // The decision is the leaf's most likely skill, reached by the printed path: every step's
     // branch is the side of its threshold the value falls on.
@@ -199,7 +206,7 @@ TEST_F(StackIntegration, WholePath) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 30000);
     auto reader = store->Audit(&ctx, ar);
-    v1::AuditPage page;
+    v1::AuditResponse page;
     std::vector<v1::Decision> got;
     int pages = 0;
     while (reader->Read(&page)) {
@@ -226,11 +233,12 @@ TEST_F(StackIntegration, WholePath) {
     e->set_copy(root.copy());
     e->set_value(root.branch() == v1::BRANCH_LEFT ? 1.0 : 0.0);
     ir.set_operator_id("test");
-    v1::Intervention iv;
+    v1::InterveneResponse intervened;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
-    const grpc::Status st = policy->Intervene(&ctx, ir, &iv);
+    const grpc::Status st = policy->Intervene(&ctx, ir, &intervened);
     ASSERT_TRUE(st.ok()) << st.error_message();
+    const v1::Intervention& iv = intervened.intervention();
     ASSERT_GT(iv.new_path().steps_size(), 0);
     EXPECT_NE(iv.new_path().steps(0).branch(), root.branch()) << "the edited root predicate flips";
     v1::AuditRequest ar;
@@ -239,7 +247,7 @@ TEST_F(StackIntegration, WholePath) {
     grpc::ClientContext c2;
     SetDeadline(&c2, 10000);
     auto reader = store->Audit(&c2, ar);
-    v1::AuditPage page;
+    v1::AuditResponse page;
     int n = 0;
     while (reader->Read(&page)) n += page.decisions_size();
     ASSERT_TRUE(reader->Finish().ok());
@@ -259,7 +267,7 @@ TEST_F(StackIntegration, WholePath) {
     v1::DiagnoseRequest dr;
     dr.set_decision_id(d0.decision_id());
     dr.set_expected_skill(other);
-    v1::Diagnosis dg;
+    v1::DiagnoseResponse dg;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
     const grpc::Status st = policy->Diagnose(&ctx, dr, &dg);
@@ -272,10 +280,11 @@ TEST_F(StackIntegration, WholePath) {
   // 8. A second job on the same frames reuses the feature cache; the task's skill library now
   // holds training defaults, which the job takes for its unset λ and depth.
   {
-    v1::SkillLibrary lib = sim::SkillLibraryProto(sim::GetTask(kTask));
-    lib.mutable_training_defaults()->set_skill_loss_weight(0.5);
-    lib.mutable_training_defaults()->set_max_depth(4);
-    v1::SkillLibrary stored;
+    v1::PutSkillLibraryRequest lib;
+    *lib.mutable_library() = sim::SkillLibraryProto(sim::GetTask(kTask));
+    lib.mutable_library()->mutable_training_defaults()->set_skill_loss_weight(0.5);
+    lib.mutable_library()->mutable_training_defaults()->set_max_depth(4);
+    v1::PutSkillLibraryResponse stored;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
     ASSERT_TRUE(store->PutSkillLibrary(&ctx, lib, &stored).ok());
@@ -286,7 +295,9 @@ TEST_F(StackIntegration, WholePath) {
   {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
-    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &job).ok());
+    v1::StartTrainingResponse started;
+    ASSERT_TRUE(trainer->StartTraining(&ctx, tr, &started).ok());
+    job = started.job();
   }
   updates.clear();
   const v1::TrainingJob done2 = WatchToEnd(trainer.get(), job.job_id(), &updates);
@@ -312,7 +323,7 @@ TEST_F(StackIntegration, WholePath) {
   {
     v1::StartTrainingRequest bad = tr;
     bad.set_max_depth(0);
-    v1::TrainingJob j;
+    v1::StartTrainingResponse j;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 10000);
     const grpc::Status st = trainer->StartTraining(&ctx, bad, &j);
@@ -337,10 +348,11 @@ TEST_F(StackIntegration, WholePath) {
         pr.set_episode_id("load-" + std::to_string(t));
         pr.mutable_frame()->set_image(*png);
         pr.mutable_frame()->set_encoding(v1::IMAGE_ENCODING_PNG);
-        v1::Decision d;
+        v1::PredictResponse predicted;
         grpc::ClientContext ctx;
         SetDeadline(&ctx, 30000);
-        if (p->Predict(&ctx, pr, &d).ok()) {
+        if (p->Predict(&ctx, pr, &predicted).ok()) {
+          const v1::Decision& d = predicted.decision();
           ++ok;
           std::lock_guard<std::mutex> lock(mu);
           seen_versions.insert(d.model_version());
@@ -351,12 +363,12 @@ TEST_F(StackIntegration, WholePath) {
     });
   }
   for (int i = 0; i < 6; ++i) {
-    v1::TrainerActivateRequest ar;
+    v1::DeployModelRequest ar;
     ar.set_model_version(i % 2 == 0 ? v2_version : v1_version);
-    v1::ModelInfo info;
+    v1::DeployModelResponse info;
     grpc::ClientContext ctx;
     SetDeadline(&ctx, 30000);
-    EXPECT_TRUE(trainer->Activate(&ctx, ar, &info).ok());
+    EXPECT_TRUE(trainer->DeployModel(&ctx, ar, &info).ok());
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
   stop = true;

@@ -79,9 +79,7 @@ TEST_P(StoreTest, DecisionsOfALiveRunNeedNoStoredEpisode) {
   v1::Decision d = MakeDecision("d-1", 1700000500, "open(fridge)");
   d.set_episode_id("live-run-7");
   ASSERT_OK(store_->PutDecision(d));
-  v1::AuditRequest q;
-  q.set_episode_id("live-run-7");
-  EXPECT_THAT(Ids(AuditAll(q)), ElementsAre("d-1"));
+  EXPECT_THAT(Ids(AuditAll({.episode_id = "live-run-7"})), ElementsAre("d-1"));
   EXPECT_EQ(store_->GetDecision("d-1")->episode_id(), "live-run-7");
 }
 
@@ -174,58 +172,53 @@ TEST_P(StoreTest, AuditFiltersEachField) {
   iv.add_edits()->set_concept_name("door_open");
   ASSERT_OK(store_->PutIntervention(iv));
 
+  using Intervened = store::AuditQuery::Intervened;
+  const auto ns = [](int64_t seconds) { return seconds * 1000000000; };
   auto ids = [&](auto&& setup) {
-    v1::AuditRequest q;
+    store::AuditQuery q;
     setup(q);
     return Ids(AuditAll(q));
   };
   EXPECT_THAT(ids([](auto&) {}), ElementsAre("d1", "d2", "d3", "d4", "d5", "d6"));
-  EXPECT_THAT(ids([](auto& q) { q.set_episode_id("ep-1"); }), ElementsAre("d1", "d2"));
-  EXPECT_THAT(ids([](auto& q) { q.set_robot_id("panda-2"); }), ElementsAre("d4"));
-  EXPECT_THAT(ids([](auto& q) { *q.mutable_since() = Ts(300); }), ElementsAre("d3", "d4", "d5", "d6"));
-  EXPECT_THAT(ids([](auto& q) { *q.mutable_until() = Ts(300); }), ElementsAre("d1", "d2"));
-  EXPECT_THAT(ids([](auto& q) {
-                *q.mutable_since() = Ts(200);
-                *q.mutable_until() = Ts(400);
+  EXPECT_THAT(ids([](auto& q) { q.episode_id = "ep-1"; }), ElementsAre("d1", "d2"));
+  EXPECT_THAT(ids([](auto& q) { q.robot_id = "panda-2"; }), ElementsAre("d4"));
+  EXPECT_THAT(ids([&](auto& q) { q.since_ns = ns(300); }), ElementsAre("d3", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([&](auto& q) { q.until_ns = ns(300); }), ElementsAre("d1", "d2"));
+  EXPECT_THAT(ids([&](auto& q) {
+                q.since_ns = ns(200);
+                q.until_ns = ns(400);
               }),
               ElementsAre("d2", "d3"));
-  EXPECT_THAT(ids([](auto& q) { q.set_model_version("m2"); }), ElementsAre("d5"));
-  EXPECT_THAT(ids([](auto& q) { q.set_predicted_skill("open(fridge)"); }), ElementsAre("d1", "d4", "d5"));
-  EXPECT_THAT(ids([](auto& q) { q.set_expected_skill("close(fridge)"); }), ElementsAre("d2", "d6"));
-  EXPECT_THAT(ids([](auto& q) { q.set_mismatch_only(true); }), ElementsAre("d2", "d4"));
-  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_fridge"); }), ElementsAre("d6"));
-  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("mango_in_hand"); }), ElementsAre("d2"));
-  EXPECT_THAT(ids([](auto& q) { q.set_concept_on_path("door_open"); }), ElementsAre("d1", "d3", "d4", "d5", "d6"));
-  EXPECT_THAT(ids([](auto& q) { q.set_intervened(v1::INTERVENTION_FILTER_INTERVENED); }), ElementsAre("d3"));
-  EXPECT_THAT(ids([](auto& q) { q.set_intervened(v1::INTERVENTION_FILTER_NOT_INTERVENED); }), ElementsAre("d1", "d2", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.model_version = "m2"; }), ElementsAre("d5"));
+  EXPECT_THAT(ids([](auto& q) { q.predicted_skill = "open(fridge)"; }), ElementsAre("d1", "d4", "d5"));
+  EXPECT_THAT(ids([](auto& q) { q.expected_skill = "close(fridge)"; }), ElementsAre("d2", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.mismatch_only = true; }), ElementsAre("d2", "d4"));
+  EXPECT_THAT(ids([](auto& q) { q.concept_on_path = "mango_in_fridge"; }), ElementsAre("d6"));
+  EXPECT_THAT(ids([](auto& q) { q.concept_on_path = "mango_in_hand"; }), ElementsAre("d2"));
+  EXPECT_THAT(ids([](auto& q) { q.concept_on_path = "door_open"; }), ElementsAre("d1", "d3", "d4", "d5", "d6"));
+  EXPECT_THAT(ids([](auto& q) { q.intervened = Intervened::kYes; }), ElementsAre("d3"));
+  EXPECT_THAT(ids([](auto& q) { q.intervened = Intervened::kNo; }), ElementsAre("d1", "d2", "d4", "d5", "d6"));
   EXPECT_THAT(ids([](auto& q) {
-                q.set_predicted_skill("open(fridge)");
-                q.set_mismatch_only(true);
-                q.set_robot_id("panda-2");
+                q.predicted_skill = "open(fridge)";
+                q.mismatch_only = true;
+                q.robot_id = "panda-2";
               }),
               ElementsAre("d4"));
-  EXPECT_TRUE(ids([](auto& q) { q.set_episode_id("nope"); }).empty());
+  EXPECT_TRUE(ids([](auto& q) { q.episode_id = "nope"; }).empty());
 
   // Audited decisions carry their full content.
-  v1::AuditRequest q;
-  q.set_intervened(v1::INTERVENTION_FILTER_INTERVENED);
-  auto got = AuditAll(q);
+  auto got = AuditAll({.intervened = Intervened::kYes});
   ASSERT_EQ(got.size(), 1u);
   v1::Decision want = ds[2];
   want.set_intervened(true);
   EXPECT_TRUE(MessageDifferencer::Equals(got[0], want)) << got[0].DebugString();
 
-  v1::AuditRequest bad;
-  bad.set_intervened(static_cast<v1::InterventionFilter>(3));
-  auto noop = [](const v1::AuditPage&) { return absl::OkStatus(); };
-  EXPECT_THAT(store_->Audit(bad, noop).message(), HasSubstr("audit.intervened"));
-  bad.set_intervened(v1::INTERVENTION_FILTER_ANY);
-  bad.set_page_size(-1);
-  EXPECT_EQ(store_->Audit(bad, noop).code(), absl::StatusCode::kInvalidArgument);
-  bad.set_page_size(0);
-  *bad.mutable_since() = Ts(500);
-  *bad.mutable_until() = Ts(100);
-  EXPECT_EQ(store_->Audit(bad, noop).code(), absl::StatusCode::kInvalidArgument);
+  auto noop = [](const store::AuditPage&) { return absl::OkStatus(); };
+  EXPECT_THAT(store_->Audit({.page_size = -1}, noop).message(), HasSubstr("audit.page_size"));
+  EXPECT_THAT(store_->Audit({.limit = -1}, noop).message(), HasSubstr("audit.limit"));
+  const absl::Status reversed = store_->Audit({.since_ns = ns(500), .until_ns = ns(100)}, noop);
+  EXPECT_EQ(reversed.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(reversed.message(), HasSubstr("audit.since is after audit.until"));
 }
 
 TEST_P(StoreTest, AuditPagesByTimeThenIdWithALimit) {
@@ -237,40 +230,37 @@ TEST_P(StoreTest, AuditPagesByTimeThenIdWithALimit) {
   std::vector<std::string> want;
   for (int i = 0; i < 25; ++i) want.push_back(std::string("d") + static_cast<char>('a' + i));
 
-  v1::AuditRequest q;
-  q.set_page_size(10);
+  store::AuditQuery q{.page_size = 10};
   std::vector<int> sizes;
   EXPECT_EQ(Ids(AuditAll(q, &sizes)), want);
   EXPECT_THAT(sizes, ElementsAre(10, 10, 5));
 
-  q.set_page_size(5);
+  q.page_size = 5;
   sizes.clear();
   EXPECT_EQ(Ids(AuditAll(q, &sizes)), want);
   EXPECT_THAT(sizes, ElementsAre(5, 5, 5, 5, 5));  // the fifth page knows it is the last
 
-  q.set_limit(12);
+  q.limit = 12;
   sizes.clear();
   auto limited = Ids(AuditAll(q, &sizes));
   EXPECT_EQ(limited, std::vector<std::string>(want.begin(), want.begin() + 12));
   EXPECT_THAT(sizes, ElementsAre(5, 5, 2));
 
-  q.set_limit(0);
-  q.set_page_size(5000);  // capped at 1000
+  q.limit = 0;
+  q.page_size = 5000;  // capped at 1000
   sizes.clear();
   AuditAll(q, &sizes);
   EXPECT_THAT(sizes, ElementsAre(25));
 
-  v1::AuditRequest none;
-  none.set_model_version("nope");
   sizes.clear();
-  EXPECT_TRUE(AuditAll(none, &sizes).empty());
+  EXPECT_TRUE(AuditAll({.model_version = "nope"}, &sizes).empty());
   EXPECT_THAT(sizes, ElementsAre(0));  // one empty, last page
 
   // Stopping from the callback.
   int pages = 0;
-  q.set_page_size(5);
+  q.page_size = 5;
   EXPECT_EQ(store_->Audit(q,
-                          [&](const v1::AuditPage&) {
+                          [&](const store::AuditPage&) {
                             ++pages;
                             return absl::CancelledError("client went away");
                           })

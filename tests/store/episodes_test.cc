@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "common/store/sha256.h"
+#include "common/util/sha256.h"
 #include "common/store/store.h"
 #include "gmock/gmock.h"
 #include "google/protobuf/util/message_differencer.h"
@@ -77,7 +77,7 @@ TEST_P(StoreTest, FramesRoundTripWithTheirImages) {
   EXPECT_TRUE(MessageDifferencer::Equals(*got, want)) << got->DebugString();
   EXPECT_EQ(store_->GetEpisode("ep-1")->num_frames(), 1);
 
-  const std::string sha = Sha256Hex(in.image());
+  const std::string sha = util::Sha256Hex(in.image());
   const std::filesystem::path file = std::filesystem::path(db_path() + ".frames") / sha.substr(0, 2) / (sha + ".png");
   EXPECT_EQ(std::filesystem::exists(file), on_file());
   EXPECT_EQ(store_->frames_dir().empty(), !on_file());
@@ -115,7 +115,7 @@ TEST_F(StoreFileTest, TamperedOrMissingImageFileIsDataLoss) {
   const v1::Frame f = MakeFrame("ep-1", 0, 0, 0);
   auto put = store_->PutFrame(f);
   ASSERT_OK(put);
-  const std::string sha = Sha256Hex(f.image());
+  const std::string sha = util::Sha256Hex(f.image());
   const std::string file = store_->frames_dir() + "/" + sha.substr(0, 2) + "/" + sha + ".png";
   std::string tampered = f.image();
   tampered.back() ^= 1;

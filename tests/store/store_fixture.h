@@ -123,16 +123,16 @@ class StoreFixture : public ::testing::Test {
     return d;
   }
 
-  std::vector<v1::Decision> AuditAll(v1::AuditRequest q, std::vector<int>* page_sizes = nullptr) {
+  std::vector<v1::Decision> AuditAll(const store::AuditQuery& q, std::vector<int>* page_sizes = nullptr) {
     std::vector<v1::Decision> out;
     int expect_page = 0;
     bool saw_last = false;
-    absl::Status s = store_->Audit(q, [&](const v1::AuditPage& page) {
+    absl::Status s = store_->Audit(q, [&](const store::AuditPage& page) {
       EXPECT_FALSE(saw_last) << "a page after the last one";
-      EXPECT_EQ(page.page(), expect_page++);
-      saw_last = page.last();
-      if (page_sizes) page_sizes->push_back(page.decisions_size());
-      for (const auto& d : page.decisions()) out.push_back(d);
+      EXPECT_EQ(page.page, expect_page++);
+      saw_last = page.last;
+      if (page_sizes) page_sizes->push_back(static_cast<int>(page.decisions.size()));
+      for (const auto& d : page.decisions) out.push_back(d);
       return absl::OkStatus();
     });
     EXPECT_TRUE(s.ok()) << s;

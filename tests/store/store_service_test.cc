@@ -52,6 +52,28 @@ class StoreServiceTest : public ::testing::Test {
     return c;
   }
 
+  // The writes most scenarios need, each wrapped in its request message.
+  grpc::Status CreateEpisode(const v1::Episode& e) {
+    v1::CreateEpisodeRequest req;
+    *req.mutable_episode() = e;
+    v1::CreateEpisodeResponse out;
+    return stub_->CreateEpisode(Ctx().get(), req, &out);
+  }
+  grpc::Status PutFrame(const v1::Frame& f, v1::Frame* stored) {
+    v1::PutFrameRequest req;
+    *req.mutable_frame() = f;
+    v1::PutFrameResponse out;
+    const grpc::Status s = stub_->PutFrame(Ctx().get(), req, &out);
+    *stored = out.frame();
+    return s;
+  }
+  grpc::Status PutDecision(const v1::Decision& d) {
+    v1::PutDecisionRequest req;
+    *req.mutable_decision() = d;
+    v1::PutDecisionResponse out;
+    return stub_->PutDecision(Ctx().get(), req, &out);
+  }
+
   store::testing::TempDir dir_;
   std::unique_ptr<store::Store> store_;
   std::unique_ptr<StoreServiceImpl> impl_;
@@ -65,21 +87,27 @@ TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
   v1::PutConceptSetRequest pcs;
   pcs.mutable_concept_set()->set_task("fruits-snacks");
   pcs.mutable_concept_set()->add_concepts()->set_name("door_open");
-  v1::ConceptSet cs;
-  ASSERT_TRUE(stub_->PutConceptSet(Ctx().get(), pcs, &cs).ok());
-  EXPECT_EQ(cs.version(), 1);
+  v1::PutConceptSetResponse put;
+  ASSERT_TRUE(stub_->PutConceptSet(Ctx().get(), pcs, &put).ok());
+  EXPECT_EQ(put.concept_set().version(), 1);
 
-  v1::ConceptSetRef ref;
-  ref.set_task("fruits-snacks");
-  ASSERT_TRUE(stub_->FreezeConceptSet(Ctx().get(), ref, &cs).ok());
-  EXPECT_TRUE(cs.frozen());
-  ref.set_version(9);
-  grpc::Status s = stub_->GetConceptSet(Ctx().get(), ref, &cs);
+  v1::FreezeConceptSetRequest freeze;
+  freeze.set_task("fruits-snacks");
+  v1::FreezeConceptSetResponse frozen;
+  ASSERT_TRUE(stub_->FreezeConceptSet(Ctx().get(), freeze, &frozen).ok());
+  EXPECT_TRUE(frozen.concept_set().frozen());
+  v1::GetConceptSetRequest get;
+  get.set_task("fruits-snacks");
+  v1::GetConceptSetResponse got;
+  ASSERT_TRUE(stub_->GetConceptSet(Ctx().get(), get, &got).ok());
+  EXPECT_EQ(got.concept_set().version(), 1);
+  get.set_version(9);
+  grpc::Status s = stub_->GetConceptSet(Ctx().get(), get, &got);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_THAT(s.error_message(), HasSubstr("version 9 not found"));
 
   pcs.mutable_concept_set()->set_task("");
-  s = stub_->PutConceptSet(Ctx().get(), pcs, &cs);
+  s = stub_->PutConceptSet(Ctx().get(), pcs, &put);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("concept_set.task"));
 
@@ -90,32 +118,31 @@ TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
   v1::Episode ep;
   ep.set_episode_id("ep-1");
   ep.set_task("fruits-snacks");
-  v1::Episode ep_out;
-  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
-  EXPECT_EQ(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+  ASSERT_TRUE(CreateEpisode(ep).ok());
+  EXPECT_EQ(CreateEpisode(ep).error_code(), grpc::StatusCode::ALREADY_EXISTS);
 
   v1::Frame f;
   f.set_episode_id("ep-1");
   f.set_encoding(v1::IMAGE_ENCODING_PNG);
   f.set_image(FakePng("pixels"));
   v1::Frame stored;
-  ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &stored).ok());
+  ASSERT_TRUE(PutFrame(f, &stored).ok());
   EXPECT_GT(stored.frame_id(), 0);
   v1::GetFrameRequest gf;
   gf.set_frame_id(stored.frame_id());
-  v1::Frame back;
+  v1::GetFrameResponse back;
   ASSERT_TRUE(stub_->GetFrame(Ctx().get(), gf, &back).ok());
-  EXPECT_EQ(back.image(), f.image());
+  EXPECT_EQ(back.frame().image(), f.image());
   gf.set_frame_id(999);
   EXPECT_EQ(stub_->GetFrame(Ctx().get(), gf, &back).error_code(), grpc::StatusCode::NOT_FOUND);
 
   v1::PutModelRequest pm;
   *pm.mutable_model() = SampleModel();
   pm.set_activate(true);
-  v1::ModelInfo info;
+  v1::PutModelResponse info;
   ASSERT_TRUE(stub_->PutModel(Ctx().get(), pm, &info).ok());
-  EXPECT_EQ(info.model_version(), "fruits-snacks-1");
-  EXPECT_TRUE(info.active());
+  EXPECT_EQ(info.model().model_version(), "fruits-snacks-1");
+  EXPECT_TRUE(info.model().active());
   v1::GetModelRequest gm;
   gm.set_task("fruits-snacks");  // no version: the task's active model
   v1::GetModelResponse model;
@@ -130,16 +157,17 @@ TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
 
   v1::GetDecisionRequest gd;
   gd.set_decision_id("nope");
-  v1::Decision d;
+  v1::GetDecisionResponse d;
   EXPECT_EQ(stub_->GetDecision(Ctx().get(), gd, &d).error_code(), grpc::StatusCode::NOT_FOUND);
-  v1::Intervention iv;
-  iv.set_decision_id("nope");
-  iv.add_edits()->set_concept_name("door_open");
-  v1::Intervention iv_out;
+  v1::PutInterventionRequest iv;
+  iv.mutable_intervention()->set_decision_id("nope");
+  iv.mutable_intervention()->add_edits()->set_concept_name("door_open");
+  v1::PutInterventionResponse iv_out;
   s = stub_->PutIntervention(Ctx().get(), iv, &iv_out);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_THAT(s.error_message(), HasSubstr("decision 'nope' does not exist"));
 
+  v1::ImportEpisodeResponse ep_out;
   v1::ImportEpisodeRequest imp;
   imp.set_path("/etc");
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &ep_out).error_code(), grpc::StatusCode::PERMISSION_DENIED);
@@ -172,9 +200,10 @@ TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
   v1::ImportEpisodeRequest imp;
   imp.set_path(dir);
   imp.set_robot_id("panda-sim");
-  v1::Episode ep;
-  const grpc::Status s = stub_->ImportEpisode(Ctx().get(), imp, &ep);
+  v1::ImportEpisodeResponse imported;
+  const grpc::Status s = stub_->ImportEpisode(Ctx().get(), imp, &imported);
   ASSERT_TRUE(s.ok()) << s.error_message();
+  const v1::Episode& ep = imported.episode();
   EXPECT_EQ(ep.episode_id(), "fruits-snacks-train_000");
   EXPECT_EQ(ep.num_frames(), 2 * store::testing::kPerWindow);
   v1::ListLabelsRequest lr;
@@ -183,7 +212,7 @@ TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
   v1::ListLabelsResponse labels;
   ASSERT_TRUE(stub_->ListLabels(Ctx().get(), lr, &labels).ok());
   EXPECT_GT(labels.labels_size(), 0);
-  v1::Episode again;
+  v1::ImportEpisodeResponse again;
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &again).error_code(), grpc::StatusCode::ALREADY_EXISTS);
   imp.set_path(dir_.file("imports/missing"));
   EXPECT_EQ(stub_->ImportEpisode(Ctx().get(), imp, &again).error_code(), grpc::StatusCode::NOT_FOUND);
@@ -193,13 +222,12 @@ TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
 TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   v1::PutModelRequest pm;
   *pm.mutable_model() = SampleModel();
-  v1::ModelInfo info;
+  v1::PutModelResponse info;
   ASSERT_TRUE(stub_->PutModel(Ctx().get(), pm, &info).ok());
   v1::Episode ep;
   ep.set_episode_id("ep-1");
   ep.set_task("fruits-snacks");
-  v1::Episode ep_out;
-  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
+  ASSERT_TRUE(CreateEpisode(ep).ok());
   for (int i = 0; i < 7; ++i) {
     v1::Frame f;
     f.set_episode_id("ep-1");
@@ -209,18 +237,17 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
     f.set_encoding(v1::IMAGE_ENCODING_PNG);
     f.set_image(FakePng(std::to_string(i)));
     v1::Frame out;
-    ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &out).ok());
+    ASSERT_TRUE(PutFrame(f, &out).ok());
   }
   for (int i = 0; i < 7; ++i) {
     v1::Decision d;
     d.set_decision_id("d" + std::to_string(i));
-    d.set_model_version(info.model_version());
+    d.set_model_version(info.model().model_version());
     d.set_episode_id("ep-1");
     d.set_skill(i % 2 ? "open(fridge)" : "close(fridge)");
     *d.mutable_path()->add_steps() = Step(0, i < 3 ? "door_open" : "mango_in_hand", 0.5, 0.7);
     *d.mutable_time() = Ts(1000 + i);
-    v1::Decision out;
-    ASSERT_TRUE(stub_->PutDecision(Ctx().get(), d, &out).ok());
+    ASSERT_TRUE(PutDecision(d).ok());
   }
 
   v1::AuditRequest q;
@@ -228,7 +255,7 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   q.set_concept_on_path("mango_in_hand");
   auto ctx = Ctx();
   auto reader = stub_->Audit(ctx.get(), q);
-  v1::AuditPage page;
+  v1::AuditResponse page;
   std::vector<std::string> ids;
   std::vector<int> sizes;
   bool last = false;
@@ -258,11 +285,11 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   lf.set_with_images(true);
   auto fctx = Ctx();
   auto frames = stub_->ListFrames(fctx.get(), lf);
-  v1::Frame f;
+  v1::ListFramesResponse item;
   std::vector<int64_t> seqs;
-  while (frames->Read(&f)) {
-    EXPECT_EQ(f.image(), FakePng(std::to_string(f.sequence())));
-    seqs.push_back(f.sequence());
+  while (frames->Read(&item)) {
+    EXPECT_EQ(item.frame().image(), FakePng(std::to_string(item.frame().sequence())));
+    seqs.push_back(item.frame().sequence());
   }
   ASSERT_TRUE(frames->Finish().ok());
   EXPECT_THAT(seqs, ElementsAre(0, 3, 6));
@@ -270,7 +297,7 @@ TEST_F(StoreServiceTest, AuditAndListFramesStream) {
   lf.set_episode_id("nope");
   auto nctx = Ctx();
   auto none = stub_->ListFrames(nctx.get(), lf);
-  while (none->Read(&f)) {
+  while (none->Read(&item)) {
   }
   EXPECT_EQ(none->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
 }
@@ -281,8 +308,7 @@ TEST_F(StoreServiceTest, LabelsAndFeaturesTranslateToTheLibraryTypes) {
   v1::Episode ep;
   ep.set_episode_id("ep-1");
   ep.set_task("fruits-snacks");
-  v1::Episode ep_out;
-  ASSERT_TRUE(stub_->CreateEpisode(Ctx().get(), ep, &ep_out).ok());
+  ASSERT_TRUE(CreateEpisode(ep).ok());
   std::vector<int64_t> ids;
   for (int i = 0; i < 2; ++i) {
     v1::Frame f;
@@ -291,7 +317,7 @@ TEST_F(StoreServiceTest, LabelsAndFeaturesTranslateToTheLibraryTypes) {
     f.set_encoding(v1::IMAGE_ENCODING_PNG);
     f.set_image(FakePng(std::to_string(i)));
     v1::Frame out;
-    ASSERT_TRUE(stub_->PutFrame(Ctx().get(), f, &out).ok());
+    ASSERT_TRUE(PutFrame(f, &out).ok());
     ids.push_back(out.frame_id());
   }
 
@@ -348,7 +374,7 @@ TEST_F(StoreServiceTest, LabelsAndFeaturesTranslateToTheLibraryTypes) {
   v1::ListFramesRequest lf;  // empty episode id: the library type's validation
   auto ctx = Ctx();
   auto frames = stub_->ListFrames(ctx.get(), lf);
-  v1::Frame f;
+  v1::ListFramesResponse f;
   while (frames->Read(&f)) {
   }
   s = frames->Finish();

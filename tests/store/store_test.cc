@@ -88,17 +88,14 @@ TEST_P(StoreTest, ConcurrentWritersAndReadersAreSerialised) {
     threads.emplace_back([&, t] {
       for (int i = 0; i < kPerThread; ++i) {
         if (!store_->PutDecision(MakeDecision(absl::StrCat("t", t, "-", i), 100 + i, "open(fridge)")).ok()) ++failures;
-        v1::AuditRequest q;
-        q.set_page_size(7);
-        if (!store_->Audit(q, [](const v1::AuditPage&) { return absl::OkStatus(); }).ok()) ++failures;
+        if (!store_->Audit({.page_size = 7}, [](const store::AuditPage&) { return absl::OkStatus(); }).ok()) ++failures;
         if (!store_->GetDecision(absl::StrCat("t", t, "-", i)).ok()) ++failures;
       }
     });
   }
   for (auto& th : threads) th.join();
   EXPECT_EQ(failures.load(), 0);
-  v1::AuditRequest q;
-  EXPECT_EQ(AuditAll(q).size(), static_cast<size_t>(kThreads * kPerThread));
+  EXPECT_EQ(AuditAll({}).size(), static_cast<size_t>(kThreads * kPerThread));
 }
 
 // Runs on ":memory:" (images as BLOBs) and on a temporary file (images as content-addressed

@@ -26,7 +26,7 @@ namespace concepttree::cli {
 namespace {
 
 using services::MakeChannel;
-using services::UnaryCall;
+using services::Call;
 
 std::string Path(const v1::DecisionPath& p) {
   std::string s;
@@ -62,9 +62,8 @@ absl::Status StoreImport(Args& a) {
     req.set_path(abs);
     req.set_episode_id(a.positional().size() == 1 ? episode_id : "");
     req.set_robot_id(robot);
-    ASSIGN_OR_RETURN(v1::Episode e, UnaryCall<v1::Episode>("store.ImportEpisode", dl, [&](grpc::ClientContext* c, v1::Episode* o) {
-                       return stub->ImportEpisode(c, req, o);
-                     }));
+    ASSIGN_OR_RETURN(v1::ImportEpisodeResponse r, Call("store.ImportEpisode", dl, *stub, &v1::StoreService::StubInterface::ImportEpisode, req));
+    const v1::Episode& e = r.episode();
     std::printf("imported %s: task %s, split %s, %d steps, %lld frames\n", e.episode_id().c_str(), e.task().c_str(),
                 e.split().c_str(), e.steps_size(), static_cast<long long>(e.num_frames()));
   }
@@ -86,8 +85,8 @@ absl::Status StoreBackup(Args& a) {
   services::SetDeadline(&ctx, dl);
   auto reader = stub->Backup(&ctx, v1::BackupRequest());
   int64_t written = 0, total = 0;
-  const absl::Status read = services::ReadStream<v1::BackupChunk>("store.Backup", &ctx, reader.get(),
-                                                                  [&](const v1::BackupChunk& c) {
+  const absl::Status read = services::ReadStream<v1::BackupResponse>("store.Backup", &ctx, reader.get(),
+                                                                  [&](const v1::BackupResponse& c) {
                                                                     file.write(c.data().data(),
                                                                                static_cast<std::streamsize>(c.data().size()));
                                                                     written += static_cast<int64_t>(c.data().size());
@@ -120,27 +119,24 @@ absl::Status StoreInitTask(Args& a) {
   RETURN_IF_ERROR(a.CheckAllUsed());
   ASSIGN_OR_RETURN(const sim::TaskSpec* spec, sim::FindTask(task));
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
-  v1::ConceptSetRef ref;
+  v1::GetConceptSetRequest ref;
   ref.set_task(spec->id);
-  auto have_set = UnaryCall<v1::ConceptSet>("store.GetConceptSet", dl, [&](grpc::ClientContext* c, v1::ConceptSet* o) {
-    return stub->GetConceptSet(c, ref, o);
-  });
+  auto have_set = Call("store.GetConceptSet", dl, *stub, &v1::StoreService::StubInterface::GetConceptSet, ref);
   if (have_set.ok()) {
-    std::printf("task %s: concept set v%d already stored (%d concepts)\n", spec->id.c_str(), have_set->version(),
-                have_set->concepts_size());
+    std::printf("task %s: concept set v%d already stored (%d concepts)\n", spec->id.c_str(),
+                have_set->concept_set().version(), have_set->concept_set().concepts_size());
   } else if (have_set.status().code() == absl::StatusCode::kNotFound) {
     v1::PutConceptSetRequest put;
     put.mutable_concept_set()->set_task(spec->id);
     for (const std::string& name : spec->concepts) put.mutable_concept_set()->add_concepts()->set_name(name);
-    ASSIGN_OR_RETURN(v1::ConceptSet set, UnaryCall<v1::ConceptSet>("store.PutConceptSet", dl,
-                                                                    [&](grpc::ClientContext* c, v1::ConceptSet* o) {
-                                                                      return stub->PutConceptSet(c, put, o);
-                                                                    }));
-    ref.set_version(set.version());
-    ASSIGN_OR_RETURN(set, UnaryCall<v1::ConceptSet>("store.FreezeConceptSet", dl,
-                                                     [&](grpc::ClientContext* c, v1::ConceptSet* o) {
-                                                       return stub->FreezeConceptSet(c, ref, o);
-                                                     }));
+    ASSIGN_OR_RETURN(v1::PutConceptSetResponse stored,
+                     Call("store.PutConceptSet", dl, *stub, &v1::StoreService::StubInterface::PutConceptSet, put));
+    v1::FreezeConceptSetRequest freeze;
+    freeze.set_task(spec->id);
+    freeze.set_version(stored.concept_set().version());
+    ASSIGN_OR_RETURN(v1::FreezeConceptSetResponse frozen,
+                     Call("store.FreezeConceptSet", dl, *stub, &v1::StoreService::StubInterface::FreezeConceptSet, freeze));
+    const v1::ConceptSet& set = frozen.concept_set();
     std::printf("task %s: concept set v%d stored and frozen (%d concepts)\n", spec->id.c_str(), set.version(),
                 set.concepts_size());
   } else {
@@ -148,33 +144,31 @@ absl::Status StoreInitTask(Args& a) {
   }
   v1::GetSkillLibraryRequest lq;
   lq.set_task(spec->id);
-  auto have_lib = UnaryCall<v1::SkillLibrary>("store.GetSkillLibrary", dl, [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
-    return stub->GetSkillLibrary(c, lq, o);
-  });
-  if (have_lib.ok() && have_lib->has_training_defaults()) {
-    std::printf("task %s: skill library already stored (%d skills)\n", spec->id.c_str(), have_lib->skills_size());
+  auto have_lib = Call("store.GetSkillLibrary", dl, *stub, &v1::StoreService::StubInterface::GetSkillLibrary, lq);
+  if (have_lib.ok() && have_lib->library().has_training_defaults()) {
+    std::printf("task %s: skill library already stored (%d skills)\n", spec->id.c_str(),
+                have_lib->library().skills_size());
     return absl::OkStatus();
   }
   if (have_lib.ok()) {
     // A library stored before training defaults existed: add the task's, keep the rest.
-    v1::SkillLibrary lib = *have_lib;
-    *lib.mutable_training_defaults() = sim::SkillLibraryProto(*spec).training_defaults();
-    ASSIGN_OR_RETURN(v1::SkillLibrary stored,
-                     UnaryCall<v1::SkillLibrary>("store.PutSkillLibrary", dl, [&](grpc::ClientContext* c,
-                                                                                   v1::SkillLibrary* o) {
-                       return stub->PutSkillLibrary(c, lib, o);
-                     }));
+    v1::PutSkillLibraryRequest put;
+    *put.mutable_library() = have_lib->library();
+    *put.mutable_library()->mutable_training_defaults() = sim::SkillLibraryProto(*spec).training_defaults();
+    ASSIGN_OR_RETURN(v1::PutSkillLibraryResponse r,
+                     Call("store.PutSkillLibrary", dl, *stub, &v1::StoreService::StubInterface::PutSkillLibrary, put));
+    const v1::SkillLibrary& stored = r.library();
     std::printf("task %s: skill library already stored (%d skills); training defaults added (lambda %g, depth %d)\n",
                 spec->id.c_str(), stored.skills_size(), stored.training_defaults().skill_loss_weight(),
                 stored.training_defaults().max_depth());
     return absl::OkStatus();
   }
   if (have_lib.status().code() != absl::StatusCode::kNotFound) return have_lib.status();
-  const v1::SkillLibrary lib = sim::SkillLibraryProto(*spec);
-  ASSIGN_OR_RETURN(v1::SkillLibrary stored, UnaryCall<v1::SkillLibrary>("store.PutSkillLibrary", dl,
-                                                                         [&](grpc::ClientContext* c, v1::SkillLibrary* o) {
-                                                                           return stub->PutSkillLibrary(c, lib, o);
-                                                                         }));
+  v1::PutSkillLibraryRequest put;
+  *put.mutable_library() = sim::SkillLibraryProto(*spec);
+  ASSIGN_OR_RETURN(v1::PutSkillLibraryResponse r,
+                   Call("store.PutSkillLibrary", dl, *stub, &v1::StoreService::StubInterface::PutSkillLibrary, put));
+  const v1::SkillLibrary& stored = r.library();
   std::printf("task %s: skill library stored (%d skills, expert sequence of %d)\n", spec->id.c_str(),
               stored.skills_size(), stored.expert_sequence_size());
   return absl::OkStatus();
@@ -253,9 +247,9 @@ absl::Status Train(Args& a) {
   const bool no_wait = a.Bool("no-wait");
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::TrainerService::NewStub(MakeChannel(addr.trainer));
-  ASSIGN_OR_RETURN(v1::TrainingJob job, UnaryCall<v1::TrainingJob>("trainer.StartTraining", dl, [&](grpc::ClientContext* c, v1::TrainingJob* o) {
-                     return stub->StartTraining(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::StartTrainingResponse started,
+                   Call("trainer.StartTraining", dl, *stub, &v1::TrainerService::StubInterface::StartTraining, req));
+  const v1::TrainingJob& job = started.job();
   std::fprintf(stderr, "job %s started\n", job.job_id().c_str());
   FILE* info = no_wait ? stderr : stdout;  // --no-wait prints only the job id on stdout
   if (req.encoder() == v1::ENCODER_KIND_ONNX) {
@@ -279,7 +273,8 @@ absl::Status Train(Args& a) {
   wr.set_job_id(job.job_id());
   auto reader = stub->WatchJob(&ctx, wr);
   v1::TrainingJob last = job;
-  RETURN_IF_ERROR(services::ReadStream<v1::TrainingJob>("trainer.WatchJob", &ctx, reader.get(), [&](const v1::TrainingJob& j) {
+  RETURN_IF_ERROR(services::ReadStream<v1::WatchJobResponse>("trainer.WatchJob", &ctx, reader.get(), [&](const v1::WatchJobResponse& item) {
+    const v1::TrainingJob& j = item.job();
     last = j;
     ProgressBar(j);
     return true;
@@ -302,9 +297,7 @@ absl::Status ModelsList(Args& a) {
   req.set_task(a.Get("task", ""));
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
-  ASSIGN_OR_RETURN(v1::ListModelsResponse r, UnaryCall<v1::ListModelsResponse>("store.ListModels", dl, [&](grpc::ClientContext* c, v1::ListModelsResponse* o) {
-                     return stub->ListModels(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::ListModelsResponse r, Call("store.ListModels", dl, *stub, &v1::StoreService::StubInterface::ListModels, req));
   std::printf("%-24s %-14s %-6s %-7s %-6s %s\n", "version", "task", "active", "history", "nodes", "metrics");
   for (const auto& m : r.models()) {
     std::string metrics;
@@ -320,12 +313,12 @@ absl::Status ModelsActivate(Args& a) {
   const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   if (a.positional().size() != 1) return absl::InvalidArgumentError("give one model version: ctree models activate VERSION");
-  v1::TrainerActivateRequest req;
+  v1::DeployModelRequest req;
   req.set_model_version(a.positional()[0]);
   auto stub = v1::TrainerService::NewStub(MakeChannel(addr.trainer));
-  ASSIGN_OR_RETURN(v1::ModelInfo m, UnaryCall<v1::ModelInfo>("trainer.Activate", dl, [&](grpc::ClientContext* c, v1::ModelInfo* o) {
-                     return stub->Activate(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::DeployModelResponse deployed,
+                   Call("trainer.DeployModel", dl, *stub, &v1::TrainerService::StubInterface::DeployModel, req));
+  const v1::ModelInfo& m = deployed.model();
   std::printf("activated %s for task %s\n", m.model_version().c_str(), m.task().c_str());
   return absl::OkStatus();
 }
@@ -349,9 +342,8 @@ absl::Status Predict(Args& a) {
   req.mutable_frame()->set_encoding(jpeg ? v1::IMAGE_ENCODING_JPEG : v1::IMAGE_ENCODING_PNG);
   req.mutable_frame()->set_robot_id(req.robot_id());
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::Decision d, UnaryCall<v1::Decision>("policy.Predict", dl, [&](grpc::ClientContext* c, v1::Decision* o) {
-                     return stub->Predict(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::PredictResponse r, Call("policy.Predict", dl, *stub, &v1::PolicyService::StubInterface::Predict, req));
+  const v1::Decision& d = r.decision();
   PrintDecision(d);
   return absl::OkStatus();
 }
@@ -386,7 +378,7 @@ absl::Status Audit(Args& a) {
   std::printf("%-36s %-22s %-4s %-28s %-28s %-6s %s\n", "decision", "episode", "step", "skill", "expected", "margin",
               "path");
   int n = 0;
-  RETURN_IF_ERROR(services::ReadStream<v1::AuditPage>("store.Audit", &ctx, reader.get(), [&](const v1::AuditPage& p) {
+  RETURN_IF_ERROR(services::ReadStream<v1::AuditResponse>("store.Audit", &ctx, reader.get(), [&](const v1::AuditResponse& p) {
     for (const auto& d : p.decisions()) {
       std::string path;
       for (const auto& st : d.path().steps())
@@ -417,9 +409,8 @@ absl::Status Explain(Args& a) {
   v1::ExplainRequest req;
   req.set_decision_id(id);
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::Decision d, UnaryCall<v1::Decision>("policy.Explain", dl, [&](grpc::ClientContext* c, v1::Decision* o) {
-                     return stub->Explain(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::ExplainResponse r, Call("policy.Explain", dl, *stub, &v1::PolicyService::StubInterface::Explain, req));
+  const v1::Decision& d = r.decision();
   PrintDecision(d);
   return absl::OkStatus();
 }
@@ -452,9 +443,8 @@ absl::Status Intervene(Args& a) {
     e->set_value(v);
   }
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::Intervention iv, UnaryCall<v1::Intervention>("policy.Intervene", dl, [&](grpc::ClientContext* c, v1::Intervention* o) {
-                     return stub->Intervene(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::InterveneResponse r, Call("policy.Intervene", dl, *stub, &v1::PolicyService::StubInterface::Intervene, req));
+  const v1::Intervention& iv = r.intervention();
   std::printf("intervention %s on decision %s\n  new skill %s\n%s", iv.intervention_id().c_str(), iv.decision_id().c_str(),
               iv.new_skill().c_str(), Path(iv.new_path()).c_str());
   return absl::OkStatus();
@@ -469,9 +459,7 @@ absl::Status Diagnose(Args& a) {
   ASSIGN_OR_RETURN(std::string id, OneId(a, "diagnose"));
   req.set_decision_id(id);
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::Diagnosis d, UnaryCall<v1::Diagnosis>("policy.Diagnose", dl, [&](grpc::ClientContext* c, v1::Diagnosis* o) {
-                     return stub->Diagnose(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::DiagnoseResponse d, Call("policy.Diagnose", dl, *stub, &v1::PolicyService::StubInterface::Diagnose, req));
   std::printf("predicted %s, expected %s\n  divergent node %d (shared prefix %d, nearest correct leaf %d)\n"
               "  concept %s (%s) = %.4f, threshold %.4f: went %s, needs %s\n  suggested: ctree intervene %s --set %s%s=%g\n"
               "  skill after that edit: %s\n",
@@ -499,9 +487,7 @@ absl::Status ExportModel(Args& a) {
   else if (format == "json") req.set_format(v1::EXPORT_FORMAT_JSON);
   else return absl::InvalidArgumentError(absl::StrCat("unknown --format '", format, "' (text, dot or json)"));
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
-  ASSIGN_OR_RETURN(v1::ExportResponse r, UnaryCall<v1::ExportResponse>("policy.Export", dl, [&](grpc::ClientContext* c, v1::ExportResponse* o) {
-                     return stub->Export(c, req, o);
-                   }));
+  ASSIGN_OR_RETURN(v1::ExportResponse r, Call("policy.Export", dl, *stub, &v1::PolicyService::StubInterface::Export, req));
   if (out.empty()) {
     std::fputs(r.text().c_str(), stdout);
     return absl::OkStatus();

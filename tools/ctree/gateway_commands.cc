@@ -15,7 +15,7 @@ namespace concepttree::cli {
 namespace {
 
 using services::MakeChannel;
-using services::UnaryCall;
+using services::Call;
 
 absl::StatusOr<v1::EpisodeMode> ParseMode(const std::string& m) {
   if (m == "autonomous") return v1::EPISODE_MODE_AUTONOMOUS;
@@ -62,12 +62,9 @@ absl::Status Run(Args& a) {
   ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 600));
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  ASSIGN_OR_RETURN(v1::EpisodeReport r,
-                   UnaryCall<v1::EpisodeReport>("gateway.RunEpisode", timeout_s * 1000,
-                                                [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
-                                                  return stub->RunEpisode(c, req, o);
-                                                }));
-  PrintReport(r);
+  ASSIGN_OR_RETURN(v1::RunEpisodeResponse r,
+                   Call("gateway.RunEpisode", timeout_s * 1000, *stub, &v1::GatewayService::StubInterface::RunEpisode, req));
+  PrintReport(r.report());
   return absl::OkStatus();
 }
 
@@ -76,29 +73,26 @@ absl::Status Report(Args& a) {
   const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
   if (a.positional().size() != 1) return absl::InvalidArgumentError("give one episode id: ctree episode report ID");
-  v1::GetEpisodeReportRequest req;
+  v1::GetRunReportRequest req;
   req.set_episode_id(a.positional()[0]);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  auto live = UnaryCall<v1::EpisodeReport>("gateway.GetEpisodeReport", dl,
-                                           [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
-                                             return stub->GetEpisodeReport(c, req, o);
-                                           });
+  auto live = Call("gateway.GetRunReport", dl, *stub, &v1::GatewayService::StubInterface::GetRunReport, req);
   if (live.ok()) {
-    PrintReport(*live);
+    PrintReport(live->report());
     return absl::OkStatus();
   }
   // The gateway keeps recent episodes in memory only; ended ones are in the store.
   if (live.status().code() != absl::StatusCode::kNotFound && live.status().code() != absl::StatusCode::kUnavailable)
     return live.status();
   auto store = v1::StoreService::NewStub(MakeChannel(addr.store));
-  auto stored = UnaryCall<v1::EpisodeReport>("store.GetEpisodeReport", dl,
-                                             [&](grpc::ClientContext* c, v1::EpisodeReport* o) {
-                                               return store->GetEpisodeReport(c, req, o);
-                                             });
+  v1::GetEpisodeReportRequest stored_req;
+  stored_req.set_episode_id(req.episode_id());
+  auto stored =
+      Call("store.GetEpisodeReport", dl, *store, &v1::StoreService::StubInterface::GetEpisodeReport, stored_req);
   if (!stored.ok())
     return absl::Status(stored.status().code(), absl::StrCat(live.status().message(), "; ", stored.status().message()));
   std::printf("(from the store: the gateway no longer holds this episode)\n");
-  PrintReport(*stored);
+  PrintReport(stored->report());
   return absl::OkStatus();
 }
 
@@ -108,10 +102,7 @@ absl::Status Robots(Args& a) {
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   v1::ListRobotsRequest req;
-  ASSIGN_OR_RETURN(v1::ListRobotsResponse r, UnaryCall<v1::ListRobotsResponse>("gateway.ListRobots", dl,
-                                                                              [&](grpc::ClientContext* c, v1::ListRobotsResponse* o) {
-                                                                                return stub->ListRobots(c, req, o);
-                                                                              }));
+  ASSIGN_OR_RETURN(v1::ListRobotsResponse r, Call("gateway.ListRobots", dl, *stub, &v1::GatewayService::StubInterface::ListRobots, req));
   std::printf("%-14s %-10s %-9s %-9s %s\n", "robot", "connected", "estopped", "obs pose", "skills");
   for (const auto& rb : r.robots())
     std::printf("%-14s %-10s %-9s %-9s %d\n", rb.robot_id().c_str(), rb.connected() ? "yes" : "no",
@@ -138,10 +129,7 @@ absl::Status EStop(Args& a) {
       return absl::InvalidArgumentError("an e-stop reset is recorded with who made it: pass --operator NAME");
     req.set_operator_id(operator_id);
     req.set_reason(reason);
-    RETURN_IF_ERROR(UnaryCall<v1::ResetEStopResponse>("gateway.ResetEStop", dl,
-                                                      [&](grpc::ClientContext* c, v1::ResetEStopResponse* o) {
-                                                        return stub->ResetEStop(c, req, o);
-                                                      })
+    RETURN_IF_ERROR(Call("gateway.ResetEStop", dl, *stub, &v1::GatewayService::StubInterface::ResetEStop, req)
                         .status());
     std::printf("e-stop reset%s by %s\n",
                 robot.empty() ? " (the global latch; robots latched on their own need --robot R)"
@@ -152,10 +140,7 @@ absl::Status EStop(Args& a) {
   v1::EStopRequest req;
   req.set_robot_id(robot);
   req.set_reason(reason);
-  ASSIGN_OR_RETURN(v1::EStopResponse r, UnaryCall<v1::EStopResponse>("gateway.EStop", 5000,
-                                                                    [&](grpc::ClientContext* c, v1::EStopResponse* o) {
-                                                                      return stub->EStop(c, req, o);
-                                                                    }));
+  ASSIGN_OR_RETURN(v1::EStopResponse r, Call("gateway.EStop", 5000, *stub, &v1::GatewayService::StubInterface::EStop, req));
   std::printf("E-STOP latched%s; %d command(s) canceled. Clear with: ctree estop --reset\n",
               robot.empty() ? " on every robot" : (" on " + robot).c_str(), r.canceled());
   return absl::OkStatus();
@@ -185,10 +170,7 @@ absl::Status Approve(Args& a) {
   ASSIGN_OR_RETURN(std::string id, OneEpisodeId(a, "ctree episode approve EPISODE_ID"));
   req.set_episode_id(id);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  ASSIGN_OR_RETURN(v1::ApproveResponse r, UnaryCall<v1::ApproveResponse>("gateway.Approve", dl,
-                                                                        [&](grpc::ClientContext* c, v1::ApproveResponse* o) {
-                                                                          return stub->Approve(c, req, o);
-                                                                        }));
+  ASSIGN_OR_RETURN(v1::ApproveResponse r, Call("gateway.Approve", dl, *stub, &v1::GatewayService::StubInterface::Approve, req));
   std::printf("approved decision %s: executing %s\n", r.decision_id().c_str(), r.skill().c_str());
   return absl::OkStatus();
 }
@@ -207,10 +189,7 @@ absl::Status Override(Args& a) {
   req.set_episode_id(id);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   ASSIGN_OR_RETURN(v1::OverrideResponse r,
-                   UnaryCall<v1::OverrideResponse>("gateway.Override", dl,
-                                                   [&](grpc::ClientContext* c, v1::OverrideResponse* o) {
-                                                     return stub->Override(c, req, o);
-                                                   }));
+                   Call("gateway.Override", dl, *stub, &v1::GatewayService::StubInterface::Override, req));
   std::printf("override %s stored: executing %s\n", r.override_id().c_str(), skill.c_str());
   return absl::OkStatus();
 }
@@ -226,23 +205,17 @@ absl::Status PauseResumeAbort(Args& a, const std::string& what) {
   if (what == "pause") {
     v1::PauseRequest req;
     req.set_episode_id(id);
-    s = UnaryCall<v1::PauseResponse>("gateway.Pause", dl, [&](grpc::ClientContext* c, v1::PauseResponse* o) {
-          return stub->Pause(c, req, o);
-        }).status();
+    s = Call("gateway.Pause", dl, *stub, &v1::GatewayService::StubInterface::Pause, req).status();
   } else if (what == "resume") {
     v1::ResumeRequest req;
     req.set_episode_id(id);
-    s = UnaryCall<v1::ResumeResponse>("gateway.Resume", dl,
-                                      [&](grpc::ClientContext* c, v1::ResumeResponse* o) { return stub->Resume(c, req, o); })
+    s = Call("gateway.Resume", dl, *stub, &v1::GatewayService::StubInterface::Resume, req)
             .status();
   } else {
     v1::AbortEpisodeRequest req;
     req.set_episode_id(id);
     req.set_reason(reason);
-    s = UnaryCall<v1::AbortEpisodeResponse>("gateway.AbortEpisode", dl,
-                                            [&](grpc::ClientContext* c, v1::AbortEpisodeResponse* o) {
-                                              return stub->AbortEpisode(c, req, o);
-                                            })
+    s = Call("gateway.AbortEpisode", dl, *stub, &v1::GatewayService::StubInterface::AbortEpisode, req)
             .status();
   }
   RETURN_IF_ERROR(s);
@@ -263,10 +236,7 @@ absl::Status StepOnce(Args& a) {
   v1::StepRequest req;
   req.set_episode_id(id);
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
-  ASSIGN_OR_RETURN(v1::StepReport r, UnaryCall<v1::StepReport>("gateway.Step", timeout_s * 1000,
-                                                              [&](grpc::ClientContext* c, v1::StepReport* o) {
-                                                                return stub->Step(c, req, o);
-                                                              }));
+  ASSIGN_OR_RETURN(v1::StepResponse r, Call("gateway.Step", timeout_s * 1000, *stub, &v1::GatewayService::StubInterface::Step, req));
   PrintOutcome(r.outcome());
   return absl::OkStatus();
 }
@@ -284,7 +254,8 @@ absl::Status Watch(Args& a) {
   grpc::ClientContext ctx;
   services::SetDeadline(&ctx, timeout_s * 1000);
   auto reader = stub->WatchEpisode(&ctx, req);
-  return services::ReadStream<v1::EpisodeEvent>("gateway.WatchEpisode", &ctx, reader.get(), [](const v1::EpisodeEvent& e) {
+  return services::ReadStream<v1::WatchEpisodeResponse>("gateway.WatchEpisode", &ctx, reader.get(), [](const v1::WatchEpisodeResponse& item) {
+    const v1::EpisodeEvent& e = item.event();
     std::printf("#%lld %s step %d %-17s %s%s%s\n", static_cast<long long>(e.event_sequence()), e.episode_id().c_str(),
                 e.step(), EnumLabel(v1::EpisodeEventKind_Name(e.kind()), "EPISODE_EVENT_").c_str(), e.skill().c_str(), e.detail().empty() ? "" : "  ", e.detail().c_str());
     std::fflush(stdout);
@@ -302,10 +273,7 @@ absl::Status Commands(Args& a) {
   req.set_episode_id(id);
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
   ASSIGN_OR_RETURN(v1::ListCommandsResponse r,
-                   UnaryCall<v1::ListCommandsResponse>("store.ListCommands", dl,
-                                                       [&](grpc::ClientContext* c, v1::ListCommandsResponse* o) {
-                                                         return stub->ListCommands(c, req, o);
-                                                       }));
+                   Call("store.ListCommands", dl, *stub, &v1::StoreService::StubInterface::ListCommands, req));
   std::printf("%-4s %-4s %-30s %-10s %-38s %-38s %s\n", "step", "seq", "skill", "state", "command", "decision", "reason");
   for (const auto& c : r.commands())
     std::printf("%-4d %-4lld %-30s %-10s %-38s %-38s %s\n", c.step(), static_cast<long long>(c.sequence()),

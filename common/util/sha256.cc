@@ -1,9 +1,12 @@
-#include "common/store/sha256.h"
+#include "common/util/sha256.h"
 
 #include <algorithm>
 #include <cstring>
+#include <fstream>
 
-namespace concepttree::store {
+#include "absl/strings/str_cat.h"
+
+namespace concepttree::util {
 namespace {
 
 constexpr std::array<uint32_t, 64> kRoundConstants = {
@@ -126,4 +129,17 @@ std::string Sha256Hex(std::string_view bytes) {
   return Sha256::ToHex(h.Finish());
 }
 
-}  // namespace concepttree::store
+absl::StatusOr<std::string> Sha256OfFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat("cannot open '", path, "'"));
+  Sha256 h;
+  std::string block(1 << 20, '\0');
+  while (in) {
+    in.read(block.data(), static_cast<std::streamsize>(block.size()));
+    h.Update(std::string_view(block.data(), static_cast<size_t>(in.gcount())));
+  }
+  if (in.bad()) return absl::DataLossError(absl::StrCat("reading '", path, "' failed"));
+  return Sha256::ToHex(h.Finish());
+}
+
+}  // namespace concepttree::util

@@ -1,12 +1,14 @@
-// SHA-256 (FIPS 180-4), used to name frame images by content: the store keeps each distinct
-// image once, as <db>.frames/<first two hex digits>/<64 hex digits>.<ext>, and re-checks the
-// digest on every read.
+// SHA-256 (FIPS 180-4): content addresses. The store names frame images by it
+// (<db>.frames/<first two hex digits>/<64 hex digits>.<ext>, re-checked on every read), and a
+// trained model names its ONNX encoder file by it (EncoderInfo.model_sha256).
 //
 //   Sha256 h;
 //   h.Update("ab");
 //   h.Update("c");
 //   std::string hex = Sha256::ToHex(h.Finish());  // "ba7816bf..."
 //   std::string same = Sha256Hex("abc");
+//
+//   ASSIGN_OR_RETURN(std::string file_hex, Sha256OfFile("/models/resnet18.onnx"));
 //
 // Thread-safety: a Sha256 object is not thread-safe; Sha256Hex is a pure function.
 #pragma once
@@ -16,7 +18,9 @@
 #include <string>
 #include <string_view>
 
-namespace concepttree::store {
+#include "absl/status/statusor.h"
+
+namespace concepttree::util {
 
 class Sha256 {
  public:
@@ -42,4 +46,8 @@ class Sha256 {
 // Lower-case hex SHA-256 of `bytes`.
 std::string Sha256Hex(std::string_view bytes);
 
-}  // namespace concepttree::store
+// Lower-case hex SHA-256 of a file's bytes, read in 1 MiB blocks; NOT_FOUND when it cannot
+// be opened, DATA_LOSS when a read fails.
+absl::StatusOr<std::string> Sha256OfFile(const std::string& path);
+
+}  // namespace concepttree::util

@@ -1,10 +1,11 @@
-#include "common/store/sha256.h"
+#include "common/util/sha256.h"
 
+#include <fstream>
 #include <string>
 
 #include "gtest/gtest.h"
 
-namespace concepttree::store {
+namespace concepttree::util {
 namespace {
 
 // FIPS 180-2 appendix B vectors and the empty message.
@@ -30,5 +31,17 @@ TEST(Sha256, IncrementalUpdatesMatchOneShotAtEveryBlockBoundary) {
   }
 }
 
+TEST(Sha256, OfAFileIsOfItsBytesAndAMissingFileIsNotFound) {
+  const std::string path = ::testing::TempDir() + "/sha256_of_file.bin";
+  const std::string bytes = std::string(3 << 20, 'x') + "tail";  // more than one 1 MiB block
+  std::ofstream(path, std::ios::binary) << bytes;
+  const absl::StatusOr<std::string> got = Sha256OfFile(path);
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_EQ(*got, Sha256Hex(bytes));
+  const absl::StatusOr<std::string> missing = Sha256OfFile(path + ".missing");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find(path + ".missing"), std::string::npos);
+}
+
 }  // namespace
-}  // namespace concepttree::store
+}  // namespace concepttree::util
