@@ -36,6 +36,7 @@
 
 #include <map>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -134,45 +135,53 @@ struct TaskInfo {
 // Per-seed values (index = seed).
 using PerSeed = std::vector<double>;
 
+// Each result names its entry by Key() (the fields before the per-seed values); one entry
+// per key in ExperimentResults' lists.
 struct MethodResult {
-  std::string task, method;
+  std::string task{}, method{};
   bool history = false;
-  PerSeed cr, step_accuracy;
-  PerSeed lambda, nonzero_weights;  // linear heads: the selected λ and NZW per seed
-  PerSeed held_out_concepts;        // ConceptTree: 1 where its tree trained on held-out concepts
+  auto Key() const { return std::tie(task, method, history); }
+  PerSeed cr{}, step_accuracy{};
+  PerSeed lambda{}, nonzero_weights{};  // linear heads: the selected λ and NZW per seed
+  PerSeed held_out_concepts{};        // ConceptTree: 1 where its tree trained on held-out concepts
 };
 
 struct DepthPoint {
-  std::string task;
+  std::string task{};
   bool history = false;
   int depth = 0;
-  PerSeed cr, step_accuracy, used_concepts, internal_nodes, leaves, path_length;
+  auto Key() const { return std::tie(task, history, depth); }
+  PerSeed cr{}, step_accuracy{}, used_concepts{}, internal_nodes{}, leaves{}, path_length{};
 };
 
 struct LambdaPoint {
-  std::string task;
+  std::string task{};
   double lambda = 0;
   int depth = 0;
-  PerSeed cr;
+  auto Key() const { return std::tie(task, lambda, depth); }
+  PerSeed cr{};
 };
 
 struct SettingResult {
-  std::string task, setting;
-  PerSeed cr, used_concepts, internal_nodes, leaves, path_length;
+  std::string task{}, setting{};
+  auto Key() const { return std::tie(task, setting); }
+  PerSeed cr{}, used_concepts{}, internal_nodes{}, leaves{}, path_length{};
 };
 
 struct InterpretabilityResult {
-  std::string task;
+  std::string task{};
   bool history = false;
-  PerSeed tree_uc, tree_in, tree_apl;        // ConceptTree (depth main_depth)
-  PerSeed linear_uc, linear_nzw, linear_cps;  // ConceptSLC's head
+  auto Key() const { return std::tie(task, history); }
+  PerSeed tree_uc{}, tree_in{}, tree_apl{};        // ConceptTree (depth main_depth)
+  PerSeed linear_uc{}, linear_nzw{}, linear_cps{};  // ConceptSLC's head
 };
 
 struct ImportanceResult {
-  std::string task;
+  std::string task{};
   bool history = false;
-  std::vector<PerSeed> tree_importance;  // [concept][seed]
-  std::vector<PerSeed> linear_weight;    // [concept][seed]: Σ|w| of ConceptSLC's head
+  auto Key() const { return std::tie(task, history); }
+  std::vector<PerSeed> tree_importance{};  // [concept][seed]
+  std::vector<PerSeed> linear_weight{};    // [concept][seed]: Σ|w| of ConceptSLC's head
 };
 
 // How well the ConceptTree concept layer reads each concept on the test decision frames.
@@ -190,11 +199,12 @@ struct ConceptAccuracyResult {
 };
 
 struct InterventionResult {
-  std::string task;
+  std::string task{};
   bool history = false;
+  auto Key() const { return std::tie(task, history); }
   int errors = 0, diagnosed = 0, fixed = 0, truth_agrees = 0;  // summed over seeds
-  PerSeed fix_rate;                                            // per seed (NaN-free: seeds with errors)
-  std::vector<std::pair<int, InterventionCase>> cases;         // (seed, case), all of them
+  PerSeed fix_rate{};                                            // per seed (NaN-free: seeds with errors)
+  std::vector<std::pair<int, InterventionCase>> cases{};         // (seed, case), all of them
 };
 
 struct ExperimentResults {

@@ -11,13 +11,7 @@ void PutFrom(PerSeed& to, const PerSeed& from, int s) {
 
 void FileMethods(const std::vector<MethodResult>& from, int s, std::vector<MethodResult>* to) {
   for (const MethodResult& x : from) {
-    MethodResult& r = FindOrAdd(
-        *to, [&](const MethodResult& y) { return y.task == x.task && y.method == x.method && y.history == x.history; },
-        [&] {
-          MethodResult y;
-          y.task = x.task, y.method = x.method, y.history = x.history;
-          return y;
-        });
+    MethodResult& r = FindOrAdd(*to, MethodResult{.task = x.task, .method = x.method, .history = x.history});
     PutFrom(r.cr, x.cr, s), PutFrom(r.step_accuracy, x.step_accuracy, s);
     PutFrom(r.lambda, x.lambda, s), PutFrom(r.nonzero_weights, x.nonzero_weights, s);
     PutFrom(r.held_out_concepts, x.held_out_concepts, s);
@@ -36,72 +30,34 @@ void FileSeed(const ExperimentResults& part, int s, ExperimentResults* res) {
   FileMethods(part.methods, s, &res->methods);
   FileMethods(part.oracle, s, &res->oracle);
   for (const DepthPoint& x : part.depth) {
-    DepthPoint& p = FindOrAdd(
-        res->depth, [&](const DepthPoint& y) { return y.task == x.task && y.history == x.history && y.depth == x.depth; },
-        [&] {
-          DepthPoint y;
-          y.task = x.task, y.history = x.history, y.depth = x.depth;
-          return y;
-        });
+    DepthPoint& p = FindOrAdd(res->depth, DepthPoint{.task = x.task, .history = x.history, .depth = x.depth});
     PutFrom(p.cr, x.cr, s), PutFrom(p.step_accuracy, x.step_accuracy, s);
     PutFrom(p.used_concepts, x.used_concepts, s), PutFrom(p.internal_nodes, x.internal_nodes, s);
     PutFrom(p.leaves, x.leaves, s), PutFrom(p.path_length, x.path_length, s);
   }
   for (const LambdaPoint& x : part.lambda) {
-    LambdaPoint& p = FindOrAdd(
-        res->lambda, [&](const LambdaPoint& y) { return y.task == x.task && y.lambda == x.lambda && y.depth == x.depth; },
-        [&] {
-          LambdaPoint y;
-          y.task = x.task, y.lambda = x.lambda, y.depth = x.depth;
-          return y;
-        });
+    LambdaPoint& p = FindOrAdd(res->lambda, LambdaPoint{.task = x.task, .lambda = x.lambda, .depth = x.depth});
     PutFrom(p.cr, x.cr, s);
   }
   for (const SettingResult& x : part.settings) {
-    SettingResult& r = FindOrAdd(
-        res->settings, [&](const SettingResult& y) { return y.task == x.task && y.setting == x.setting; },
-        [&] {
-          SettingResult y;
-          y.task = x.task, y.setting = x.setting;
-          return y;
-        });
+    SettingResult& r = FindOrAdd(res->settings, SettingResult{.task = x.task, .setting = x.setting});
     PutFrom(r.cr, x.cr, s), PutFrom(r.used_concepts, x.used_concepts, s);
     PutFrom(r.internal_nodes, x.internal_nodes, s), PutFrom(r.leaves, x.leaves, s);
     PutFrom(r.path_length, x.path_length, s);
   }
   for (const InterpretabilityResult& x : part.interpretability) {
-    InterpretabilityResult& r = FindOrAdd(
-        res->interpretability, [&](const InterpretabilityResult& y) { return y.task == x.task && y.history == x.history; },
-        [&] {
-          InterpretabilityResult y;
-          y.task = x.task, y.history = x.history;
-          return y;
-        });
+    InterpretabilityResult& r = FindOrAdd(res->interpretability, InterpretabilityResult{.task = x.task, .history = x.history});
     PutFrom(r.tree_uc, x.tree_uc, s), PutFrom(r.tree_in, x.tree_in, s), PutFrom(r.tree_apl, x.tree_apl, s);
     PutFrom(r.linear_uc, x.linear_uc, s), PutFrom(r.linear_nzw, x.linear_nzw, s);
     PutFrom(r.linear_cps, x.linear_cps, s);
   }
   for (const ImportanceResult& x : part.importance) {
-    ImportanceResult& r = FindOrAdd(
-        res->importance, [&](const ImportanceResult& y) { return y.task == x.task && y.history == x.history; },
-        [&] {
-          ImportanceResult y;
-          y.task = x.task, y.history = x.history;
-          y.tree_importance.assign(x.tree_importance.size(), {});
-          y.linear_weight.assign(x.linear_weight.size(), {});
-          return y;
-        });
+    ImportanceResult& r = FindOrAdd(res->importance, ImportanceResult{.task = x.task, .history = x.history, .tree_importance = std::vector<PerSeed>(x.tree_importance.size()), .linear_weight = std::vector<PerSeed>(x.linear_weight.size())});
     for (size_t k = 0; k < x.tree_importance.size(); ++k) PutFrom(r.tree_importance[k], x.tree_importance[k], s);
     for (size_t k = 0; k < x.linear_weight.size(); ++k) PutFrom(r.linear_weight[k], x.linear_weight[k], s);
   }
   for (const InterventionResult& x : part.interventions) {
-    InterventionResult& r = FindOrAdd(
-        res->interventions, [&](const InterventionResult& y) { return y.task == x.task && y.history == x.history; },
-        [&] {
-          InterventionResult y;
-          y.task = x.task, y.history = x.history;
-          return y;
-        });
+    InterventionResult& r = FindOrAdd(res->interventions, InterventionResult{.task = x.task, .history = x.history});
     r.errors += x.errors, r.diagnosed += x.diagnosed, r.fixed += x.fixed, r.truth_agrees += x.truth_agrees;
     r.fix_rate.insert(r.fix_rate.end(), x.fix_rate.begin(), x.fix_rate.end());
     r.cases.insert(r.cases.end(), x.cases.begin(), x.cases.end());

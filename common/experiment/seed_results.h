@@ -9,12 +9,12 @@
 
 namespace concepttree::experiment::internal {
 
-// Finds or appends the entry of `list` matching `match`.
-template <typename T, typename Pred, typename Make>
-T& FindOrAdd(std::vector<T>& list, Pred match, Make make) {
+// The entry of `list` with `entry`'s key (T::Key()), appended as `entry` when there is none.
+template <typename T>
+T& FindOrAdd(std::vector<T>& list, T entry) {
   for (T& x : list)
-    if (match(x)) return x;
-  list.push_back(make());
+    if (x.Key() == entry.Key()) return x;
+  list.push_back(std::move(entry));
   return list.back();
 }
 

@@ -183,26 +183,11 @@ absl::Status SeedStudy::Run() {
 }
 
 MethodResult& SeedStudy::Method(const std::string& name, bool history) {
-  return FindOrAdd(
-      res_->methods, [&](const MethodResult& r) { return r.task == task_ && r.method == name && r.history == history; },
-      [&] {
-        MethodResult r;
-        r.task = task_;
-        r.method = name;
-        r.history = history;
-        return r;
-      });
+  return FindOrAdd(res_->methods, MethodResult{.task = task_, .method = name, .history = history});
 }
 
 SettingResult& SeedStudy::Setting(const std::string& name) {
-  return FindOrAdd(
-      res_->settings, [&](const SettingResult& r) { return r.task == task_ && r.setting == name; },
-      [&] {
-        SettingResult r;
-        r.task = task_;
-        r.setting = name;
-        return r;
-      });
+  return FindOrAdd(res_->settings, SettingResult{.task = task_, .setting = name});
 }
 
 void SeedStudy::PutSetting(const std::string& name, const TreeRun& t) {
@@ -239,16 +224,7 @@ absl::Status SeedStudy::MainTrees(const ConceptOutputs& main) {
     ASSIGN_OR_RETURN(main_trees[history],
                      run_.Trees(*main_c, history, depths_, history ? "ConceptTree (history)" : "ConceptTree"));
     for (auto& [depth, t] : main_trees[history]) {
-      DepthPoint& p = FindOrAdd(
-          res_->depth,
-          [&](const DepthPoint& x) { return x.task == task_ && x.history == history && x.depth == depth; },
-          [&] {
-            DepthPoint x;
-            x.task = task_;
-            x.history = history;
-            x.depth = depth;
-            return x;
-          });
+      DepthPoint& p = FindOrAdd(res_->depth, DepthPoint{.task = task_, .history = history, .depth = depth});
       Put(p.cr, s_, t.eval.cr);
       Put(p.step_accuracy, s_, t.eval.step_accuracy);
       Put(p.used_concepts, s_, t.stats.used_concepts);
@@ -266,40 +242,16 @@ absl::Status SeedStudy::MainTrees(const ConceptOutputs& main) {
     }
     PutSetting(history ? kSettingFull : kSettingNoHistory, t);
 
-    InterpretabilityResult& ir = FindOrAdd(
-        res_->interpretability,
-        [&](const InterpretabilityResult& x) { return x.task == task_ && x.history == history; },
-        [&] {
-          InterpretabilityResult x;
-          x.task = task_;
-          x.history = history;
-          return x;
-        });
+    InterpretabilityResult& ir = FindOrAdd(res_->interpretability, InterpretabilityResult{.task = task_, .history = history});
     Put(ir.tree_uc, s_, t.stats.used_concepts);
     Put(ir.tree_in, s_, t.stats.internal_nodes);
     Put(ir.tree_apl, s_, t.stats.mean_path_length);
 
-    ImportanceResult& imp = FindOrAdd(
-        res_->importance, [&](const ImportanceResult& x) { return x.task == task_ && x.history == history; },
-        [&] {
-          ImportanceResult x;
-          x.task = task_;
-          x.history = history;
-          x.tree_importance.assign(m_, {});
-          x.linear_weight.assign(m_, {});
-          return x;
-        });
+    ImportanceResult& imp = FindOrAdd(res_->importance, ImportanceResult{.task = task_, .history = history, .tree_importance = std::vector<PerSeed>(m_), .linear_weight = std::vector<PerSeed>(m_)});
     for (int k = 0; k < m_; ++k) Put(imp.tree_importance[k], s_, t.importance[k]);
 
     ASSIGN_OR_RETURN(InterventionSummary iv, StudyInterventions(data_, t));
-    InterventionResult& ivr = FindOrAdd(
-        res_->interventions, [&](const InterventionResult& x) { return x.task == task_ && x.history == history; },
-        [&] {
-          InterventionResult x;
-          x.task = task_;
-          x.history = history;
-          return x;
-        });
+    InterventionResult& ivr = FindOrAdd(res_->interventions, InterventionResult{.task = task_, .history = history});
     ivr.errors += iv.errors;
     ivr.diagnosed += iv.diagnosed;
     ivr.fixed += iv.fixed;
@@ -320,15 +272,7 @@ absl::Status SeedStudy::OraclePerception() {
     ASSIGN_OR_RETURN(TreeRun t, FitAndEvaluateTree(data_, rows, truth, md_, seed_));
     bar_->Advance(TreeUnits(rows.rows.num_rows(), rows.rows.num_features()),
                 absl::StrCat(task_, " seed_ ", s_ + 1, "/", o_.seeds));
-    MethodResult& r = FindOrAdd(
-        res_->oracle, [&](const MethodResult& x) { return x.task == task_ && x.history == history; },
-        [&] {
-          MethodResult x;
-          x.task = task_;
-          x.method = "oracle perception";
-          x.history = history;
-          return x;
-        });
+    MethodResult& r = FindOrAdd(res_->oracle, MethodResult{.task = task_, .method = "oracle perception", .history = history});
     Put(r.cr, s_, t.eval.cr);
     Put(r.step_accuracy, s_, t.eval.step_accuracy);
   }
@@ -351,15 +295,7 @@ absl::Status SeedStudy::LambdaSweep() {
     const std::map<int, TreeRun>* trees = &sweep;
     if (std::abs(l - lam_) < 1e-12) PutSetting(kSettingInSampleConcepts, trees->at(md_));
     for (int dd : lambda_depths_) {
-      LambdaPoint& p = FindOrAdd(
-          res_->lambda, [&](const LambdaPoint& x) { return x.task == task_ && x.lambda == l && x.depth == dd; },
-          [&] {
-            LambdaPoint x;
-            x.task = task_;
-            x.lambda = l;
-            x.depth = dd;
-            return x;
-          });
+      LambdaPoint& p = FindOrAdd(res_->lambda, LambdaPoint{.task = task_, .lambda = l, .depth = dd});
       Put(p.cr, s_, trees->at(dd).eval.cr);
     }
     if (l == 0.0) {

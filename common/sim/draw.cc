@@ -311,7 +311,13 @@ Poly Bezier(cv::Point2f a, cv::Point2f ctrl, cv::Point2f b, int n) {
   return p;
 }
 
-void SoftShadow(cv::Mat& img, cv::Point2f c, cv::Size2f axes, float strength) {
+namespace {
+
+// Calls shade(pixel, d) for every pixel of `img` whose centre lies inside the ellipse at `c`
+// with semi-axes `axes`, d = the squared normalised distance from the centre (0 at the
+// centre, < 1 inside). The one loop of the soft effects below.
+template <typename Shade>
+void ForEachPixelInEllipse(cv::Mat& img, cv::Point2f c, cv::Size2f axes, Shade shade) {
   if (axes.width <= 0 || axes.height <= 0) return;
   const cv::Rect roi = cv::Rect(static_cast<int>(std::floor(c.x - axes.width)), static_cast<int>(std::floor(c.y - axes.height)),
                                 static_cast<int>(2 * axes.width) + 3, static_cast<int>(2 * axes.height) + 3) &
@@ -323,31 +329,28 @@ void SoftShadow(cv::Mat& img, cv::Point2f c, cv::Size2f axes, float strength) {
       const float dx = (x + 0.5f - c.x) / axes.width;
       const float d = dx * dx + dy * dy;
       if (d >= 1.f) continue;
-      const float fall = (1.f - d) * (1.f - d);
-      const float k = 1.f - strength * fall;
-      for (int ch = 0; ch < 3; ++ch) px[x][ch] = static_cast<uint8_t>(px[x][ch] * k);
+      shade(px[x], d);
     }
   }
 }
 
+}  // namespace
+
+void SoftShadow(cv::Mat& img, cv::Point2f c, cv::Size2f axes, float strength) {
+  ForEachPixelInEllipse(img, c, axes, [strength](cv::Vec3b& px, float d) {
+    const float fall = (1.f - d) * (1.f - d);
+    const float k = 1.f - strength * fall;
+    for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<uint8_t>(px[ch] * k);
+  });
+}
+
 void Glow(cv::Mat& img, cv::Point2f c, cv::Size2f axes, cv::Vec3f colour, float strength) {
-  if (axes.width <= 0 || axes.height <= 0) return;
-  const cv::Rect roi = cv::Rect(static_cast<int>(std::floor(c.x - axes.width)), static_cast<int>(std::floor(c.y - axes.height)),
-                                static_cast<int>(2 * axes.width) + 3, static_cast<int>(2 * axes.height) + 3) &
-                       cv::Rect(0, 0, img.cols, img.rows);
-  for (int y = roi.y; y < roi.y + roi.height; ++y) {
-    cv::Vec3b* px = img.ptr<cv::Vec3b>(y);
-    const float dy = (y + 0.5f - c.y) / axes.height;
-    for (int x = roi.x; x < roi.x + roi.width; ++x) {
-      const float dx = (x + 0.5f - c.x) / axes.width;
-      const float d = dx * dx + dy * dy;
-      if (d >= 1.f) continue;
-      const float k = strength * (1.f - d);
-      // Added light is scaled by the gain (no bias: it adds to a pixel already toned).
-      for (int ch = 0; ch < 3; ++ch)
-        px[x][ch] = cv::saturate_cast<uint8_t>(px[x][ch] + colour[ch] * k * (g_tone ? g_tone->gain[ch] : 1.f));
-    }
-  }
+  ForEachPixelInEllipse(img, c, axes, [&colour, strength](cv::Vec3b& px, float d) {
+    const float k = strength * (1.f - d);
+    // Added light is scaled by the gain (no bias: it adds to a pixel already toned).
+    for (int ch = 0; ch < 3; ++ch)
+      px[ch] = cv::saturate_cast<uint8_t>(px[ch] + colour[ch] * k * (g_tone ? g_tone->gain[ch] : 1.f));
+  });
 }
 
 }  // namespace concepttree::sim::draw

@@ -48,7 +48,6 @@ bool DoorMotion(const Motion& m, const SkillCall& call) {
   const float f = m.f;
   ScenePose& p = m.p;
   ArmTrack& track = m.track;
-  auto retreat_to = [&m](cv::Point2f from, float frac) { return m.RetreatTo(from, frac); };
   const std::string& what = call.args[0];
   const Door* door = nullptr;
   float* value = nullptr;
@@ -79,7 +78,7 @@ bool DoorMotion(const Motion& m, const SkillCall& call) {
     const cv::Point2f let_go = door->Handle(mid) + cv::Point2f(opening ? 4.f : 10.f, 0.f);
     track.Add(27, let_go, hand, opening ? 0.2f : 0.3f);
     track.Add(30, let_go + cv::Point2f(30, -10), hand, 1.f);
-    track.Add(49, retreat_to(let_go + cv::Point2f(30, -10), 0.55f), 40.f, 0.8f);
+    track.Add(49, m.RetreatTo(let_go + cv::Point2f(30, -10), 0.55f), 40.f, 0.8f);
   }
   // The display clears as soon as the door opens (Heat-Bread).
   if (what == "microwave" && opening && v > 0.02f) p.microwave.display = MicrowaveDisplay::kClock;
@@ -93,13 +92,12 @@ void KnobMotion(const Motion& m) {
   const float f = m.f;
   ScenePose& p = m.p;
   ArmTrack& track = m.track;
-  auto retreat_to = [&m](cv::Point2f from, float frac) { return m.RetreatTo(from, frac); };
   const cv::Point2f knob = L.microwave_knob + cv::Point2f(4, 0);
   track.Add(13, knob, 88.f, 0.9f);
   track.Add(15, knob, 88.f, 0.2f);
   track.Add(20, knob, 120.f, 0.2f);
   track.Add(22, knob + cv::Point2f(20, -6), 88.f, 0.9f);
-  track.Add(49, retreat_to(knob + cv::Point2f(20, -6), 0.6f), 40.f, 0.8f);
+  track.Add(49, m.RetreatTo(knob + cv::Point2f(20, -6), 0.6f), 40.f, 0.8f);
   p.microwave.knob_deg = f < 15 ? 0.f : f < 20 ? 120.f * Phase(f, 15, 20) : 120.f * (1.f - Phase(f, 20, 46));
   if (f >= 20 && f < 46) {
     p.microwave.display = MicrowaveDisplay::kHeating;
@@ -118,7 +116,6 @@ bool MoveMotion(const Motion& m, const SkillCall& call) {
   const float f = m.f;
   ScenePose& p = m.p;
   ArmTrack& track = m.track;
-  auto retreat_to = [&m](cv::Point2f from, float frac) { return m.RetreatTo(from, frac); };
   const auto kind = ArgItem(call.args[0]);
   ItemPose* item = kind ? p.Find(*kind) : nullptr;
   const ItemPose* target = kind ? p1.Find(*kind) : nullptr;
@@ -145,7 +142,7 @@ bool MoveMotion(const Motion& m, const SkillCall& call) {
   track.Add(34, g1, hand1, 0.25f);
   track.Add(36, g1, hand1, 1.f);
   track.Add(40, lift1, hand1, 1.f);
-  track.Add(49, retreat_to(lift1, into ? 0.5f : 0.6f), 40.f, 0.8f);
+  track.Add(49, m.RetreatTo(lift1, into ? 0.5f : 0.6f), 40.f, 0.8f);
   if (f >= 16 && f < 35) {
     // Carried: hangs from the fingertips; a straw is turned upright on the way.
     const cv::Point2f tip = track.At(f).tip;

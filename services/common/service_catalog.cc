@@ -22,6 +22,13 @@ const ServiceEntry* FindService(std::string_view name) {
   return nullptr;
 }
 
+bool IsPeerOfAService(std::string_view name) {
+  for (const ServiceEntry& e : ServiceCatalog())
+    for (const std::string& p : e.peers)
+      if (p == name) return true;
+  return false;
+}
+
 std::vector<std::string> PeerArguments(std::string_view name,
                                        const std::function<std::string(const std::string&)>& address_of) {
   std::vector<std::string> args;

@@ -36,6 +36,8 @@ struct ServiceEntry {
 const std::vector<ServiceEntry>& ServiceCatalog();
 // nullptr for a name that is not a service.
 const ServiceEntry* FindService(std::string_view name);
+// Whether some service calls service `name` (and so takes its --<peer_flag> address).
+bool IsPeerOfAService(std::string_view name);
 
 // The flags that give service `name` its peers' addresses, in catalog order:
 // {"--store", address_of("store"), "--concept_service", address_of("concept"), ...}.

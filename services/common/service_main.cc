@@ -7,6 +7,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/flags/reflection.h"
 #include "absl/flags/usage.h"
 #include "absl/flags/usage_config.h"
 #include "absl/strings/match.h"
@@ -25,14 +26,6 @@ ABSL_FLAG(std::string, ingest, "", "ingest service address (default 127.0.0.1:50
 namespace concepttree::services {
 namespace {
 
-// The value of the peer flag named `flag` ("store", "concept_service", ...).
-std::string PeerFlagValue(const std::string& flag) {
-  if (flag == "store") return absl::GetFlag(FLAGS_store);
-  if (flag == "concept_service") return absl::GetFlag(FLAGS_concept_service);
-  if (flag == "policy") return absl::GetFlag(FLAGS_policy);
-  if (flag == "ingest") return absl::GetFlag(FLAGS_ingest);
-  return "";
-}
 
 // The config's `peers.<flag>` (the Peers fields are named like the flags).
 std::string ConfiguredPeer(const v1::ServiceConfig& cfg, const std::string& flag) {
@@ -60,6 +53,13 @@ std::string Usage(const ServiceEntry& e, std::string_view extra) {
 
 }  // namespace
 
+absl::StatusOr<std::string> PeerFlagValue(std::string_view flag) {
+  const absl::CommandLineFlag* f = absl::FindCommandLineFlag(absl::string_view(flag.data(), flag.size()));
+  if (f == nullptr)
+    return absl::NotFoundError(absl::StrCat("no flag --", std::string(flag), " is defined for a peer address"));
+  return f->CurrentValue();
+}
+
 ServiceMain::ServiceMain(int argc, char** argv, std::string_view service, std::string_view usage_extra) {
   entry_ = FindService(service);
   if (entry_ == nullptr) {
@@ -77,8 +77,12 @@ ServiceMain::ServiceMain(int argc, char** argv, std::string_view service, std::s
 
   std::string peer_flags;
   for (const std::string& p : entry_->peers) absl::StrAppend(&peer_flags, peer_flags.empty() ? "" : ", ", "--", FindService(p)->peer_flag);
-  for (const char* flag : {"store", "concept_service", "policy", "ingest"}) {
-    if (!PeerFlagValue(flag).empty() && !CallsPeer(*entry_, flag))
+  for (const ServiceEntry& peer : ServiceCatalog()) {
+    if (!IsPeerOfAService(peer.name)) continue;
+    const std::string& flag = peer.peer_flag;
+    const absl::StatusOr<std::string> value = PeerFlagValue(flag);
+    if (!value.ok()) Exit(value.status(), 2);
+    if (!value->empty() && !CallsPeer(*entry_, flag))
       Exit(absl::InvalidArgumentError(absl::StrCat("--", flag, " is not used: ", entry_->binary,
                                                    " does not call that service (its peer flags: ",
                                                    peer_flags.empty() ? "none" : peer_flags, ")")),
@@ -103,7 +107,7 @@ std::string ServiceMain::PeerAddress(std::string_view peer) const {
   for (const std::string& mine : entry_->peers) declared = declared || mine == peer;
   if (p == nullptr || !declared)
     Exit(absl::InternalError(absl::StrCat(std::string(peer), " is not a peer of ", entry_->name, " in the service catalog")), 1);
-  return services::PeerAddress(PeerFlagValue(p->peer_flag), ConfiguredPeer(config_, p->peer_flag),
+  return services::PeerAddress(PeerFlagValue(p->peer_flag).value_or(""), ConfiguredPeer(config_, p->peer_flag),
                                p->default_address);
 }
 

@@ -24,6 +24,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "concepttree/v1/config.pb.h"
 #include "services/common/server.h"
 #include "services/common/service_catalog.h"
@@ -63,5 +64,10 @@ class ServiceMain {
   ServerOptions server_;
   int deadline_ms_ = 10000;
 };
+
+// The value of the peer-address flag --`flag` (the catalog's peer_flag: "store",
+// "concept_service", ...); NOT_FOUND when no such flag is defined. The flags are defined in
+// service_main.cc under the catalog's names; ServiceCatalog.EveryPeerFlagIsDefined pins that.
+absl::StatusOr<std::string> PeerFlagValue(std::string_view flag);
 
 }  // namespace concepttree::services

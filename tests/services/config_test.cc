@@ -9,6 +9,7 @@
 #include "gtest/gtest.h"
 #include "services/common/config.h"
 #include "services/common/service_catalog.h"
+#include "services/common/service_main.h"
 
 namespace concepttree::services {
 namespace {
@@ -71,6 +72,20 @@ TEST(ServiceCatalog, PeersComeFirstAndNameConfigFields) {
   EXPECT_EQ(args, (std::vector<std::string>{"--store", "store:1", "--policy", "policy:1", "--ingest", "ingest:1"}));
   EXPECT_TRUE(PeerArguments("store", [](const std::string&) { return "x"; }).empty());
   EXPECT_EQ(PeerArguments("trainer", [](const std::string&) { return "x"; }).size(), 6u);
+}
+
+// One spelling of each peer flag: the catalog's. Every peer flag it names is a defined flag
+// (ServiceMain reads it by that name), and a name that is not is reported, not read as empty.
+TEST(ServiceCatalog, EveryPeerFlagIsDefined) {
+  int peers = 0;
+  for (const ServiceEntry& e : ServiceCatalog()) {
+    if (!IsPeerOfAService(e.name)) continue;
+    ++peers;
+    const absl::StatusOr<std::string> value = PeerFlagValue(e.peer_flag);
+    EXPECT_TRUE(value.ok()) << e.peer_flag << ": " << value.status();
+  }
+  EXPECT_EQ(peers, 4);  // store, concept, policy, ingest
+  EXPECT_EQ(PeerFlagValue("no_such_peer").status().code(), absl::StatusCode::kNotFound);
 }
 
 }  // namespace
