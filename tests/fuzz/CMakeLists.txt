@@ -17,3 +17,11 @@ ct_add_fuzzer(fuzz_csv LIBS ct_util)
 if(TARGET ct_sim)
   ct_add_fuzzer(fuzz_episode_json LIBS ct_sim)
 endif()
+# Ingest's camera input (StreamFramesRequest) through the ingest engine.
+if(TARGET ct_ingest_core)
+  ct_add_fuzzer(fuzz_ingest_frames LIBS ct_ingest_core)
+endif()
+# The store service's request handling, in-process on an in-memory store.
+if(TARGET ct_store_service)
+  ct_add_fuzzer(fuzz_store_requests LIBS ct_store_service ct_store)
+endif()
