@@ -21,6 +21,10 @@ endif()
 if(TARGET ct_ingest_core)
   ct_add_fuzzer(fuzz_ingest_frames LIBS ct_ingest_core)
 endif()
+# The policy service's request handling, in-process on a small trained model.
+if(TARGET ct_policy_service)
+  ct_add_fuzzer(fuzz_policy_requests LIBS ct_policy_service ct_policy_core ct_pipeline)
+endif()
 # The store service's request handling, in-process on an in-memory store.
 if(TARGET ct_store_service)
   ct_add_fuzzer(fuzz_store_requests LIBS ct_store_service ct_store)

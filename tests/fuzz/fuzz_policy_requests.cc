@@ -1,0 +1,159 @@
+// The policy service's request handling on arbitrary bytes: the first byte picks one of its
+// RPCs, the rest is its request on the wire, handed to PolicyServiceImpl's handler in-process.
+// The engine holds a small trained model (three concepts, Heat-Bread's skills in miniature)
+// for task "toy" and keeps its decisions in memory, so Explain, Intervene and Diagnose meet
+// the decisions earlier inputs made. Beyond ASan / UBSan findings, INTERNAL, UNKNOWN or
+// DATA_LOSS to a request that parsed is a finding (abort).
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+
+#include <google/protobuf/stubs/logging.h>
+
+#include <functional>
+#include <map>
+#include <mutex>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "common/pipeline/concept_tree.h"
+#include "services/policy/policy_service.h"
+
+namespace {
+
+namespace v1 = concepttree::v1;
+namespace pipeline = concepttree::pipeline;
+using concepttree::services::PolicyServiceImpl;
+
+// The toy task: each step's concepts and skill (steps 2 and 4 look alike and need history).
+const std::vector<std::string> kConcepts = {"door_open", "bread_inside", "bread_on_plate"};
+const std::vector<std::pair<std::vector<int>, std::string>> kSteps = {
+    {{0, 0, 0}, "open(microwave)"}, {{1, 0, 0}, "move(bread, microwave)"}, {{1, 1, 0}, "close(microwave)"},
+    {{0, 1, 0}, "open(microwave)"}, {{1, 1, 0}, "move(bread, plate)"},     {{1, 0, 1}, "close(microwave)"},
+};
+
+v1::GetModelResponse TrainToyModel() {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> noise(0, 0.1);
+  std::vector<pipeline::EpisodeData> eps(2);
+  for (size_t e = 0; e < eps.size(); ++e) {
+    eps[e].episode_id = "train-" + std::to_string(e);
+    for (const auto& [truth, skill] : kSteps) {
+      pipeline::WindowData w;
+      w.skill = skill;
+      w.features.resize(4, 3);
+      w.labels.resize(4, 3);
+      for (int f = 0; f < 4; ++f)
+        for (int k = 0; k < 3; ++k) w.labels(f, k) = truth[k], w.features(f, k) = truth[k] + noise(rng);
+      eps[e].windows.push_back(std::move(w));
+    }
+  }
+  pipeline::TrainOptions opt;
+  opt.steps = 200;
+  opt.history = true;
+  v1::EncoderInfo enc;
+  enc.set_id("toy");
+  enc.set_version("1");
+  enc.set_dim(3);
+  auto mf = pipeline::TrainConceptTree(eps, kConcepts, "toy", enc, opt);
+  if (!mf.ok()) {
+    std::fprintf(stderr, "fuzz_policy_requests: %s\n", std::string(mf.status().message()).c_str());
+    std::abort();
+  }
+  v1::GetModelResponse m;
+  m.mutable_info()->set_model_version("toy-1");
+  m.mutable_info()->set_task("toy");
+  *m.mutable_model() = *std::move(mf);
+  return m;
+}
+
+class ToySource : public concepttree::services::ModelSource {
+ public:
+  absl::StatusOr<v1::GetModelResponse> Fetch(const std::string& task, const std::string& version) override {
+    if (task != "toy" && !task.empty()) return absl::NotFoundError("no model for task '" + task + "'");
+    if (!version.empty() && version != "toy-1") return absl::NotFoundError("no model '" + version + "'");
+    return model_;
+  }
+
+ private:
+  const v1::GetModelResponse model_ = TrainToyModel();
+};
+
+// Decisions and interventions in memory, as the store would keep them.
+struct Memory {
+  std::mutex mu;
+  std::map<std::string, v1::Decision> decisions;
+};
+
+PolicyServiceImpl& Service() {
+  static PolicyServiceImpl* impl = [] {
+    static ToySource source;
+    static Memory memory;
+    static concepttree::services::PolicyBackend backend;
+    backend.models = &source;
+    backend.infer = [](const v1::Frame&, const std::string&, const std::string&) -> absl::StatusOr<v1::ConceptVector> {
+      v1::ConceptVector c;
+      for (const std::string& name : kConcepts) c.add_names(name), c.add_values(0.5);
+      return c;
+    };
+    backend.put_decision = [](const v1::Decision& d) {
+      std::lock_guard<std::mutex> lock(memory.mu);
+      if (memory.decisions.size() < 1000) memory.decisions[d.decision_id()] = d;
+      return absl::OkStatus();
+    };
+    backend.get_decision = [](const std::string& id) -> absl::StatusOr<v1::Decision> {
+      std::lock_guard<std::mutex> lock(memory.mu);
+      auto it = memory.decisions.find(id);
+      if (it == memory.decisions.end()) return absl::NotFoundError("decision '" + id + "' not found");
+      return it->second;
+    };
+    backend.put_intervention = [](const v1::Intervention&) { return absl::OkStatus(); };
+    static concepttree::services::PolicyEngine engine(backend);
+    return new PolicyServiceImpl(&engine);
+  }();
+  return *impl;
+}
+
+#define CT_UNARY(Method)                                                       \
+  [](const uint8_t* data, size_t size, bool* parsed) {                         \
+    v1::Method##Request request;                                               \
+    *parsed = request.ParseFromArray(data, static_cast<int>(size));             \
+    if (!*parsed) return grpc::Status::OK;                                      \
+    v1::Method##Response response;                                             \
+    grpc::ServerContext ctx;                                                   \
+    return Service().Method(&ctx, &request, &response);                        \
+  }
+
+using Handler = std::function<grpc::Status(const uint8_t*, size_t, bool*)>;
+// The first input byte modulo their count picks one (seeds name the index).
+const std::vector<Handler>& Handlers() {
+  static const std::vector<Handler> h = {CT_UNARY(Predict),  CT_UNARY(Explain),      CT_UNARY(Intervene),
+                                         CT_UNARY(Diagnose), CT_UNARY(Export),       CT_UNARY(ResetEpisode),
+                                         CT_UNARY(ReloadTree)};
+  return h;
+}
+
+}  // namespace
+
+// protobuf logs every string field with invalid UTF-8 it parses; the fuzzer makes many.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(nullptr);
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  if (size < 1) return 0;
+  const std::vector<Handler>& handlers = Handlers();
+  const int which = data[0] % static_cast<int>(handlers.size());
+  bool parsed = false;
+  const grpc::Status s = handlers[which](data + 1, size - 1, &parsed);
+  if (parsed && (s.error_code() == grpc::StatusCode::INTERNAL || s.error_code() == grpc::StatusCode::UNKNOWN ||
+                 s.error_code() == grpc::StatusCode::DATA_LOSS)) {
+    std::fprintf(stderr, "fuzz_policy_requests: handler %d answered %d: %s\n", which,
+                 static_cast<int>(s.error_code()), s.error_message().c_str());
+    std::abort();
+  }
+  return 0;
+}
