@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <utility>
 
 #include <cstdio>
@@ -220,6 +221,16 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const DatabaseOptions& 
                                        : "PRAGMA synchronous = NORMAL");
       !s.ok())
     return s;
+  if (options.max_bytes < 0)
+    return absl::InvalidArgumentError(absl::StrCat("max_bytes must be >= 0 (0 = no cap), got ", options.max_bytes));
+  if (options.max_bytes > 0) {
+    ASSIGN_OR_RETURN(Statement size, db->Prepare("PRAGMA page_size"));
+    ASSIGN_OR_RETURN(bool row, size.Step());
+    const int64_t page = row ? size.ColumnInt64(0) : 4096;
+    size.Reset();
+    const int64_t pages = std::max<int64_t>(1, options.max_bytes / page);
+    if (absl::Status s = db->Execute(absl::StrCat("PRAGMA max_page_count = ", pages)); !s.ok()) return s;
+  }
   return db;
 }
 

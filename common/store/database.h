@@ -59,6 +59,10 @@ struct DatabaseOptions {
   Synchronous synchronous = Synchronous::kNormal;
   // Open read-only (no schema changes, no writes).
   bool read_only = false;
+  // Cap on the database file's size in bytes (PRAGMA max_page_count, rounded down to whole
+  // pages); a write that would grow it further fails with RESOURCE_EXHAUSTED as a full disk
+  // does, and leaves nothing behind. 0: no cap.
+  int64_t max_bytes = 0;
 };
 
 class Database;

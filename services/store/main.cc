@@ -15,6 +15,9 @@ ABSL_FLAG(std::string, db, "", "SQLite database file (default: the config's data
                                "frame images go to <db>.frames/");
 ABSL_FLAG(bool, sync_full, false, "PRAGMA synchronous = FULL and fsync'ed frame files (survives power loss)");
 ABSL_FLAG(int, busy_timeout_ms, 5000, "how long a write waits for another process's lock");
+ABSL_FLAG(int64_t, max_db_mb, 0,
+          "cap on the database file in MiB: a write beyond it fails with RESOURCE_EXHAUSTED, as on a full "
+          "disk (0: no cap; frame image files beside it do not count)");
 ABSL_FLAG(std::string, import_root, "",
           "ImportEpisode reads only directories inside it, without symbolic links (default: the database's "
           "directory; \"/\" for anywhere)");
@@ -32,6 +35,8 @@ int main(int argc, char** argv) {
                                                             : std::string("store.db");
   so.database.busy_timeout_ms = absl::GetFlag(FLAGS_busy_timeout_ms);
   if (absl::GetFlag(FLAGS_sync_full)) so.database.synchronous = st::DatabaseOptions::Synchronous::kFull;
+  if (absl::GetFlag(FLAGS_max_db_mb) < 0) m.Exit(absl::InvalidArgumentError("--max_db_mb must be >= 0"), 2);
+  so.database.max_bytes = absl::GetFlag(FLAGS_max_db_mb) << 20;
   auto store = st::Store::Open(so);
   if (!store.ok()) m.Exit(store.status(), 1);
   cs::LogLine("store", cs::LogFields({{"event", "opened"}, {"db", so.database.path}}));

@@ -17,6 +17,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include <functional>
+
 #include "absl/time/time.h"
 #include "common/store/store.h"
 #include "gtest/gtest.h"
@@ -43,11 +45,13 @@ class StoreFixture : public ::testing::Test {
   virtual bool on_file() const = 0;
   std::string db_path() const { return dir_.file("store.db"); }
 
-  void Reopen() {
+  // `adjust` changes the options before the store opens (a size cap, read-only, ...).
+  void Reopen(const std::function<void(StoreOptions&)>& adjust = {}) {
     store_.reset();
     StoreOptions opt;
     if (on_file()) opt.database.path = db_path();
     opt.clock = [this] { return absl::FromUnixSeconds(1700000000) + absl::Seconds(tick_++); };
+    if (adjust) adjust(opt);
     auto s = Store::Open(opt);
     ASSERT_TRUE(s.ok()) << s.status();
     store_ = *std::move(s);
