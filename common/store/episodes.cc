@@ -234,12 +234,7 @@ absl::StatusOr<std::vector<v1::Episode>> Store::ListEpisodes(const std::string& 
     if (!split.empty()) q.BindText(2, split);
     ASSIGN_OR_RETURN(ids, internal::FirstColumnTexts(q));
   }
-  std::vector<v1::Episode> out;
-  for (const std::string& id : ids) {
-    ASSIGN_OR_RETURN(v1::Episode e, ReadEpisode(id));
-    out.push_back(std::move(e));
-  }
-  return out;
+  return internal::ReadEach(ids, [this](const std::string& id) { return ReadEpisode(id); });
 }
 
 // ---------------------------------------------------------------------------------------

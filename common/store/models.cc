@@ -211,12 +211,7 @@ absl::StatusOr<std::vector<v1::ModelInfo>> Store::ListModels(const std::string& 
     if (!task.empty()) q.BindText(1, task);
     ASSIGN_OR_RETURN(versions, internal::FirstColumnTexts(q));
   }
-  std::vector<v1::ModelInfo> out;
-  for (const std::string& v : versions) {
-    ASSIGN_OR_RETURN(v1::ModelInfo info, ReadModelInfo(v));
-    out.push_back(std::move(info));
-  }
-  return out;
+  return internal::ReadEach(versions, [this](const std::string& v) { return ReadModelInfo(v); });
 }
 
 absl::StatusOr<v1::ModelInfo> Store::ActivateModel(const std::string& version) {

@@ -35,6 +35,21 @@ absl::StatusOr<bool> ExistsId(Database& db, const std::string& sql, int64_t key)
 // Steps a prepared query to its end and returns its first column's text, row by row.
 absl::StatusOr<std::vector<std::string>> FirstColumnTexts(Statement& q);
 
+// read(key) for each key, in order; the first failure is returned. The list methods read
+// their ids under one statement, then each record with its own reader.
+template <typename Read>
+auto ReadEach(const std::vector<std::string>& keys, Read read)
+    -> absl::StatusOr<std::vector<typename decltype(read(keys.front()))::value_type>> {
+  std::vector<typename decltype(read(keys.front()))::value_type> out;
+  out.reserve(keys.size());
+  for (const std::string& key : keys) {
+    auto one = read(key);
+    if (!one.ok()) return one.status();
+    out.push_back(*std::move(one));
+  }
+  return out;
+}
+
 // Parses a stored serialized proto; DATA_LOSS naming `what` when it does not parse.
 absl::Status ParseBlob(const std::string& bytes, google::protobuf::Message* m, const std::string& what);
 

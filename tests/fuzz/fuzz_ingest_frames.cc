@@ -8,9 +8,8 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include <google/protobuf/stubs/logging.h>
-
 #include "services/ingest/ingest_core.h"
+#include "tests/fuzz/request_fuzzing.h"
 
 namespace {
 
@@ -28,9 +27,8 @@ IngestEngine& Engine() {
 
 }  // namespace
 
-// protobuf logs every string field with invalid UTF-8 it parses; the fuzzer makes many.
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  google::protobuf::SetLogHandler(nullptr);
+  concepttree::fuzzing::SilenceProtobufLogs();
   return 0;
 }
 

@@ -9,8 +9,6 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include <google/protobuf/stubs/logging.h>
-
 #include <functional>
 #include <map>
 #include <mutex>
@@ -20,11 +18,13 @@
 
 #include "common/pipeline/concept_tree.h"
 #include "services/policy/policy_service.h"
+#include "tests/fuzz/request_fuzzing.h"
 
 namespace {
 
 namespace v1 = concepttree::v1;
 namespace pipeline = concepttree::pipeline;
+namespace fuzzing = concepttree::fuzzing;
 using concepttree::services::PolicyServiceImpl;
 
 // The toy task: each step's concepts and skill (steps 2 and 4 look alike and need history).
@@ -116,20 +116,11 @@ PolicyServiceImpl& Service() {
   return *impl;
 }
 
-#define CT_UNARY(Method)                                                       \
-  [](const uint8_t* data, size_t size, bool* parsed) {                         \
-    v1::Method##Request request;                                               \
-    *parsed = request.ParseFromArray(data, static_cast<int>(size));             \
-    if (!*parsed) return grpc::Status::OK;                                      \
-    v1::Method##Response response;                                             \
-    grpc::ServerContext ctx;                                                   \
-    return Service().Method(&ctx, &request, &response);                        \
-  }
+#define CT_UNARY(Method) CT_FUZZ_UNARY(Service(), Method)
 
-using Handler = std::function<grpc::Status(const uint8_t*, size_t, bool*)>;
 // The first input byte modulo their count picks one (seeds name the index).
-const std::vector<Handler>& Handlers() {
-  static const std::vector<Handler> h = {CT_UNARY(Predict),  CT_UNARY(Explain),      CT_UNARY(Intervene),
+const std::vector<fuzzing::Handler>& Handlers() {
+  static const std::vector<fuzzing::Handler> h = {CT_UNARY(Predict),  CT_UNARY(Explain),      CT_UNARY(Intervene),
                                          CT_UNARY(Diagnose), CT_UNARY(Export),       CT_UNARY(ResetEpisode),
                                          CT_UNARY(ReloadTree)};
   return h;
@@ -137,23 +128,11 @@ const std::vector<Handler>& Handlers() {
 
 }  // namespace
 
-// protobuf logs every string field with invalid UTF-8 it parses; the fuzzer makes many.
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  google::protobuf::SetLogHandler(nullptr);
+  concepttree::fuzzing::SilenceProtobufLogs();
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  if (size < 1) return 0;
-  const std::vector<Handler>& handlers = Handlers();
-  const int which = data[0] % static_cast<int>(handlers.size());
-  bool parsed = false;
-  const grpc::Status s = handlers[which](data + 1, size - 1, &parsed);
-  if (parsed && (s.error_code() == grpc::StatusCode::INTERNAL || s.error_code() == grpc::StatusCode::UNKNOWN ||
-                 s.error_code() == grpc::StatusCode::DATA_LOSS)) {
-    std::fprintf(stderr, "fuzz_policy_requests: handler %d answered %d: %s\n", which,
-                 static_cast<int>(s.error_code()), s.error_message().c_str());
-    std::abort();
-  }
-  return 0;
+  return concepttree::fuzzing::RunOne("fuzz_policy_requests", Handlers(), data, size);
 }

@@ -21,39 +21,13 @@
 
 #include "common/store/store.h"
 #include "services/store/store_service.h"
+#include "tests/fuzz/request_fuzzing.h"
 
 namespace {
 
 namespace v1 = concepttree::v1;
+namespace fuzzing = concepttree::fuzzing;
 using concepttree::services::StoreServiceImpl;
-using Handler = std::function<grpc::Status(StoreServiceImpl&, const uint8_t*, size_t, bool*)>;
-
-// One RPC: parse the request; run the handler when it parsed (`parsed` says so).
-#define CT_UNARY(Method)                                                              \
-  [](StoreServiceImpl& impl, const uint8_t* data, size_t size, bool* parsed) {        \
-    v1::Method##Request request;                                                      \
-    *parsed = request.ParseFromArray(data, static_cast<int>(size));                    \
-    if (!*parsed) return grpc::Status::OK;                                             \
-    v1::Method##Response response;                                                    \
-    grpc::ServerContext ctx;                                                          \
-    return impl.Method(&ctx, &request, &response);                                    \
-  }
-
-// The unary RPCs, in a fixed order: the first input byte modulo their count picks one
-// (tests/fuzz/corpus/store_requests/ seeds name the index in their file name).
-const std::vector<Handler>& Handlers() {
-  static const std::vector<Handler> h = {
-      CT_UNARY(PutConceptSet),   CT_UNARY(FreezeConceptSet), CT_UNARY(GetConceptSet),   CT_UNARY(ListConceptSets),
-      CT_UNARY(PutSkillLibrary), CT_UNARY(GetSkillLibrary),  CT_UNARY(ListTasks),       CT_UNARY(ImportEpisode),
-      CT_UNARY(CreateEpisode),   CT_UNARY(GetEpisode),       CT_UNARY(ListEpisodes),    CT_UNARY(PutFrame),
-      CT_UNARY(GetFrame),        CT_UNARY(PutLabels),        CT_UNARY(ListLabels),      CT_UNARY(PutFeatures),
-      CT_UNARY(GetFeatures),     CT_UNARY(PutModel),         CT_UNARY(GetModel),        CT_UNARY(ListModels),
-      CT_UNARY(ActivateModel),   CT_UNARY(PutDecision),      CT_UNARY(GetDecision),     CT_UNARY(PutIntervention),
-      CT_UNARY(ListInterventions), CT_UNARY(PutOverride),    CT_UNARY(ListOverrides),   CT_UNARY(PutCommand),
-      CT_UNARY(ListCommands),    CT_UNARY(PutEpisodeReport), CT_UNARY(GetEpisodeReport),
-  };
-  return h;
-}
 
 StoreServiceImpl& Service() {
   static StoreServiceImpl* impl = [] {
@@ -71,24 +45,32 @@ StoreServiceImpl& Service() {
   return *impl;
 }
 
+
+#define CT_UNARY(Method) CT_FUZZ_UNARY(Service(), Method)
+
+// The unary RPCs, in a fixed order: the first input byte modulo their count picks one
+// (tests/fuzz/corpus/store_requests/ seeds name the index in their file name).
+const std::vector<fuzzing::Handler>& Handlers() {
+  static const std::vector<fuzzing::Handler> h = {
+      CT_UNARY(PutConceptSet),   CT_UNARY(FreezeConceptSet), CT_UNARY(GetConceptSet),   CT_UNARY(ListConceptSets),
+      CT_UNARY(PutSkillLibrary), CT_UNARY(GetSkillLibrary),  CT_UNARY(ListTasks),       CT_UNARY(ImportEpisode),
+      CT_UNARY(CreateEpisode),   CT_UNARY(GetEpisode),       CT_UNARY(ListEpisodes),    CT_UNARY(PutFrame),
+      CT_UNARY(GetFrame),        CT_UNARY(PutLabels),        CT_UNARY(ListLabels),      CT_UNARY(PutFeatures),
+      CT_UNARY(GetFeatures),     CT_UNARY(PutModel),         CT_UNARY(GetModel),        CT_UNARY(ListModels),
+      CT_UNARY(ActivateModel),   CT_UNARY(PutDecision),      CT_UNARY(GetDecision),     CT_UNARY(PutIntervention),
+      CT_UNARY(ListInterventions), CT_UNARY(PutOverride),    CT_UNARY(ListOverrides),   CT_UNARY(PutCommand),
+      CT_UNARY(ListCommands),    CT_UNARY(PutEpisodeReport), CT_UNARY(GetEpisodeReport),
+  };
+  return h;
+}
+
 }  // namespace
 
-// protobuf logs every string field with invalid UTF-8 it parses; the fuzzer makes many.
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  google::protobuf::SetLogHandler(nullptr);
+  concepttree::fuzzing::SilenceProtobufLogs();
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  if (size < 1) return 0;
-  const std::vector<Handler>& handlers = Handlers();
-  bool parsed = false;
-  const grpc::Status s = handlers[data[0] % handlers.size()](Service(), data + 1, size - 1, &parsed);
-  if (parsed && (s.error_code() == grpc::StatusCode::INTERNAL || s.error_code() == grpc::StatusCode::UNKNOWN ||
-                 s.error_code() == grpc::StatusCode::DATA_LOSS)) {
-    std::fprintf(stderr, "fuzz_store_requests: handler %d answered %d: %s\n", data[0] % static_cast<int>(handlers.size()),
-                 static_cast<int>(s.error_code()), s.error_message().c_str());
-    std::abort();
-  }
-  return 0;
+  return concepttree::fuzzing::RunOne("fuzz_store_requests", Handlers(), data, size);
 }

@@ -80,6 +80,30 @@ class FakeRobot : public simctl::RobotBackend {
   std::vector<std::string> estops_;
 };
 
+// The real controller client for robot "r1" on a FakeRobot, running on its own thread until
+// Stop (or the end of its scope).
+class Controller {
+ public:
+  Controller(const std::string& gateway_address, FakeRobot* robot)
+      : client_(Options(gateway_address), robot), thread_([this] { (void)client_.Run(); }) {}
+  ~Controller() { Stop(); }
+  void Stop() {
+    client_.Stop();
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  static simctl::ControllerClientOptions Options(const std::string& gateway_address) {
+    simctl::ControllerClientOptions co;
+    co.gateway_address = gateway_address;
+    co.robot_id = "r1";
+    co.heartbeat_ms = 100;  // generous: the CI machine is loaded
+    return co;
+  }
+  simctl::ControllerClient client_;
+  std::thread thread_;
+};
+
 class GatewayService : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -209,12 +233,7 @@ TEST_F(GatewayService, ASilentControllerIsMarkedLostAndItsStreamEnds) {
 TEST_F(GatewayService, EStopLatchesUntilReset) {
   FakeRobot robot;
   robot.execute_ms = 60000;  // the first skill runs until stopped
-  simctl::ControllerClientOptions co;
-  co.gateway_address = host_->address();
-  co.robot_id = "r1";
-  co.heartbeat_ms = 100;  // generous: the CI machine is loaded
-  simctl::ControllerClient client(co, &robot);
-  std::thread ct([&] { (void)client.Run(); });
+  Controller controller(host_->address(), &robot);
   ASSERT_TRUE(WaitFor([&] { return Connected("r1"); }));
 
   grpc::Status run_status;
@@ -222,8 +241,7 @@ TEST_F(GatewayService, EStopLatchesUntilReset) {
   std::thread runner([&] { report = Run(v1::EPISODE_MODE_AUTONOMOUS, &run_status); });
   if (!WaitFor([&] { return robot.executed() == 1; })) {
     runner.join();
-    client.Stop();
-    ct.join();
+    controller.Stop();
     FAIL() << "the first command never reached the robot; episode: " << run_status.error_message() << " "
            << report.ShortDebugString();
   }
@@ -293,18 +311,12 @@ TEST_F(GatewayService, EStopLatchesUntilReset) {
   EXPECT_EQ(report.steps_size(), 3);
   EXPECT_EQ(robot.executed(), 4);
 
-  client.Stop();
-  ct.join();
+  controller.Stop();
 }
 
 TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
   FakeRobot robot;
-  simctl::ControllerClientOptions co;
-  co.gateway_address = host_->address();
-  co.robot_id = "r1";
-  co.heartbeat_ms = 100;  // generous: the CI machine is loaded
-  simctl::ControllerClient client(co, &robot);
-  std::thread ct([&] { (void)client.Run(); });
+  Controller controller(host_->address(), &robot);
   ASSERT_TRUE(WaitFor([&] { return Connected("r1"); }));
   grpc::Status st;
   const v1::EpisodeReport report = Run(v1::EPISODE_MODE_EVALUATION, &st);
@@ -336,8 +348,7 @@ TEST_F(GatewayService, WatchEpisodeStreamsTheEpisode) {
     ASSERT_TRUE(stub_->GetRunReport(&c2, gr, &again).ok());
     EXPECT_EQ(again.report().SerializeAsString(), report.SerializeAsString());
   }
-  client.Stop();
-  ct.join();
+  controller.Stop();
 }
 
 }  // namespace
