@@ -21,6 +21,10 @@ endif()
 if(TARGET ct_ingest_core)
   ct_add_fuzzer(fuzz_ingest_frames LIBS ct_ingest_core)
 endif()
+# The gateway's operator RPCs, in-process over the tests' fake peers.
+if(TARGET ct_gateway_service)
+  ct_add_fuzzer(fuzz_gateway_requests LIBS ct_gateway_service)
+endif()
 # The policy service's request handling, in-process on a small trained model.
 if(TARGET ct_policy_service)
   ct_add_fuzzer(fuzz_policy_requests LIBS ct_policy_service ct_policy_core ct_pipeline)
