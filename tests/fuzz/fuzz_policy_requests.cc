@@ -128,11 +128,4 @@ const std::vector<fuzzing::Handler>& Handlers() {
 
 }  // namespace
 
-extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  concepttree::fuzzing::SilenceProtobufLogs();
-  return 0;
-}
-
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  return concepttree::fuzzing::RunOne("fuzz_policy_requests", Handlers(), data, size);
-}
+CT_FUZZ_REQUEST_ENTRY("fuzz_policy_requests", Handlers)

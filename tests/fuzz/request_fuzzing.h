@@ -2,10 +2,8 @@
 // parsed from the rest, and the rule that a request which parsed gets a precise status.
 //
 //   #define CT_UNARY(Method) CT_FUZZ_UNARY(Service(), Method)
-//   const std::vector<fuzzing::Handler> handlers = {CT_UNARY(Predict), ...};
-//   extern "C" int LLVMFuzzerTestOneInput(const uint8_t* d, size_t n) {
-//     return fuzzing::RunOne("fuzz_policy_requests", handlers, d, n);
-//   }
+//   const std::vector<fuzzing::Handler>& Handlers() { static const ... h = {CT_UNARY(Predict), ...}; return h; }
+//   CT_FUZZ_REQUEST_ENTRY("fuzz_policy_requests", Handlers)
 #pragma once
 
 #include <cstddef>
@@ -54,3 +52,13 @@ inline int RunOne(const char* fuzzer, const std::vector<Handler>& handlers, cons
 }
 
 }  // namespace concepttree::fuzzing
+
+// libFuzzer's entry points for a request fuzzer named `fuzzer` over `handlers()`.
+#define CT_FUZZ_REQUEST_ENTRY(fuzzer, handlers)                                      \
+  extern "C" int LLVMFuzzerInitialize(int*, char***) {                               \
+    ::concepttree::fuzzing::SilenceProtobufLogs();                                   \
+    return 0;                                                                        \
+  }                                                                                  \
+  extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {          \
+    return ::concepttree::fuzzing::RunOne(fuzzer, handlers(), data, size);           \
+  }
