@@ -15,15 +15,6 @@ constexpr uint64_t kClipSalt = 0x636C697000000000ull;
 
 }  // namespace
 
-std::string_view FrameStorageName(FrameStorage s) {
-  switch (s) {
-    case FrameStorage::kCropped: return "crop";
-    case FrameStorage::kFull: return "full";
-    case FrameStorage::kNone: return "none";
-  }
-  return "?";
-}
-
 int Episode::num_frames() const {
   int n = 0;
   for (const auto& w : windows) n += w.num_frames();

@@ -30,6 +30,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/image/image.h"
+#include "common/recording/episode_dir.h"
 #include "common/sim/annotator.h"
 #include "common/sim/concepts.h"
 #include "common/sim/render.h"
@@ -41,13 +42,11 @@
 
 namespace concepttree::sim {
 
-// What pixels an episode keeps.
-enum class FrameStorage {
-  kCropped,  // the pipeline's input: centre 720x720 square resized to output_side (256)
-  kFull,     // the raw 1280x720 side-camera frame
-  kNone,     // no pixels (labels and truth only)
-};
-std::string_view FrameStorageName(FrameStorage s);  // "crop", "full", "none"
+// What pixels an episode keeps (the episode format's own words): kCropped, the pipeline's
+// input (the centre 720x720 square resized to output_side, 256); kFull, the raw 1280x720
+// side-camera frame; kNone, no pixels (labels and truth only).
+using FrameStorage = recording::FrameStorage;
+using recording::FrameStorageName;  // "crop", "full", "none"
 
 struct SkillWindow {
   int step = 0;         // 0-based position in the episode
@@ -76,12 +75,7 @@ struct SimilarityInfo {
   SimilarityOptions options;
 };
 
-struct Provenance {
-  std::string source = "simulator";  // "simulator" or "recorded"
-  std::string generator = "concepttree ct_sim";
-  int generator_version = 1;
-  std::string note;                  // free text (the command that made it, ...)
-};
+using Provenance = recording::Provenance;  // source, generator, generator_version, note
 
 struct Episode {
   std::string task;  // task id

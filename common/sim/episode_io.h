@@ -1,17 +1,15 @@
-// The episode directory: `episode.json` plus one image per frame under `frames/`
-// (docs/EPISODE_FORMAT.md). The store's importer and the real-robot importer read the same
-// format; recorded episodes simply leave out the simulator's fields (truth, variation,
-// similarity).
+// The simulator's episodes in the episode directory (common/recording/episode_dir.h owns the
+// format, docs/EPISODE_FORMAT.md): conversion between sim::Episode and recording::Recording,
+// the simulator's own sections (variation, similarity annotator) and the task catalogue as
+// the vocabulary episodes are checked against.
 //
 //   RETURN_IF_ERROR(WriteEpisodeDir(episode, "/data/cola/train_000"));
 //   ASSIGN_OR_RETURN(Episode back, ReadEpisodeDir("/data/cola/train_000"));
 //   ASSIGN_OR_RETURN(Episode meta, ReadEpisodeDir(dir, {.load_frames = false}));
 //
-// Reading validates everything and names what is wrong and where: a missing directory,
-// episode.json or frame file (NotFound); malformed JSON, a wrong format/version, an unknown
-// task, skill or concept, windows that do not tile the frames, label vectors of the wrong
-// length or with values other than 0/1, a frame count or image size that does not match
-// the metadata (InvalidArgument).
+// Reading validates what the format's reader does (recording::ReadEpisodeDir) and that the
+// task, its concepts (exactly the task's, in its order) and skills are the catalogue's, and
+// the simulator's sections (InvalidArgument, naming the file and field).
 //
 // Thread-safety: free functions; concurrent calls on different directories are safe.
 #pragma once
@@ -20,20 +18,13 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "common/image/image.h"
+#include "common/recording/episode_dir.h"
 #include "common/sim/episode.h"
 #include "nlohmann/json.hpp"
 
 namespace concepttree::sim {
 
-inline constexpr char kEpisodeFormat[] = "concepttree-episode";
-inline constexpr int kEpisodeFormatVersion = 1;
-
-struct EpisodeWriteOptions {
-  image::ImageFormat format = image::ImageFormat::kPng;
-  int jpeg_quality = 95;
-  int png_compression = 3;
-};
+using EpisodeWriteOptions = recording::WriteOptions;
 
 struct EpisodeReadOptions {
   bool load_frames = true;  // false: metadata only, the frame files are only checked to exist
@@ -49,7 +40,13 @@ nlohmann::ordered_json EpisodeToJson(const Episode& episode, const std::string& 
 // are not loaded (their windows get no images).
 absl::StatusOr<Episode> EpisodeFromJson(const nlohmann::json& j, const std::string& source);
 
-// Relative file name of frame `index`: "frames/000123.png".
-std::string FrameFileName(int index, const std::string& extension = "png");
+// The conversions (images are shared, not copied: cv::Mat headers).
+recording::Recording ToRecording(const Episode& episode);
+absl::StatusOr<Episode> FromRecording(recording::Recording recording, const std::string& source);
+
+// The task catalogue as a vocabulary: an unknown task is InvalidArgument.
+recording::VocabularyLookup CatalogueVocabulary();
+
+using recording::FrameFileName;
 
 }  // namespace concepttree::sim

@@ -1,9 +1,6 @@
 # The annotation store: SQLite adapter, schema + migrations, typed Store over the v1 protos,
-# episode-directory import (through ct_sim's reader). No gRPC here (services/store/ wraps it).
-if(NOT TARGET ct_sim)
-  message(STATUS "common/store: ct_sim is left out (CT_SKIP_DIRS), so ct_store and the store service are too")
-  return()
-endif()
+# episode-directory import (through ct_recording's reader, checked against the store's own
+# tasks). No gRPC and no simulator here (services/store/ wraps it).
 find_package(SQLite3 REQUIRED)
 # store.cc (opening, clock, tasks) and one file per aggregate; shared internals in
 # store_internal.h / .cc.
@@ -23,4 +20,4 @@ add_library(ct_store
   store_internal.cc)
 target_link_libraries(ct_store
   PUBLIC ct_proto ct_model_proto SQLite::SQLite3 absl::status absl::statusor absl::synchronization absl::time
-  PRIVATE ct_model ct_sim ct_sim_proto ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)
+  PRIVATE ct_model ct_recording ct_util nlohmann_json::nlohmann_json absl::strings absl::str_format)

@@ -1,9 +1,11 @@
-// Store::ImportEpisodeDir: an episode directory (docs/EPISODE_FORMAT.md, read with ct_sim's
-// ReadEpisodeDir) → one transaction of rows and content-addressed image files.
+// Store::ImportEpisodeDir: an episode directory (docs/EPISODE_FORMAT.md, read with
+// ct_recording's reader) → one transaction of rows and content-addressed image files.
 //
-// Two stages. Reading (no lock held) validates the whole directory with the simulator's
-// reader — format and version, task, skills, concepts, windows tiling the frames, label
-// vectors, every frame file present — and lays out the rows, so most errors cost nothing.
+// Two stages. Reading (no lock held) validates the whole directory — format and version,
+// windows tiling the frames, label vectors, every frame file present inside the directory —
+// against the store's own record of the task: its latest concept set (the episode's concepts,
+// in that order) and its skill library (every window's skill). A task the store does not know
+// is FAILED_PRECONDITION: `ctree store init-task` (or PutConceptSet + PutSkillLibrary) first.
 // Writing (store mutex held, one transaction) reads each frame file's bytes (not decoded,
 // stored as they are), stores them content-addressed and inserts the rows; anything failing
 // there rolls back and removes the image files this import created.
@@ -12,10 +14,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "common/sim/episode.h"
-#include "common/sim/episode_io.h"
-#include "common/sim/task.h"
-#include "common/sim/task_proto.h"
+#include "common/recording/episode_dir.h"
 #include "common/store/frame_files.h"
 #include "common/store/store.h"
 #include "common/store/store_internal.h"
@@ -43,7 +42,6 @@ struct PlannedFrame {
 struct ImportPlan {
   v1::Episode episode;
   std::vector<std::string> concepts;  // the episode's concept set (label order)
-  v1::SkillLibrary library;           // the task's library (stored when the task has none)
   std::string annotator;              // id of the labels' annotator
   std::string annotator_model;
   std::vector<PlannedFrame> frames;
@@ -73,34 +71,27 @@ bool PngSize(const std::string& bytes, int* width, int* height) {
   return true;
 }
 
-std::string ProvenanceJson(const sim::Episode& ep, const std::string& path) {
+std::string ProvenanceJson(const recording::Recording& rec, const std::string& path) {
   nlohmann::ordered_json j;
-  j["source"] = ep.provenance.source;
-  j["generator"] = ep.provenance.generator;
-  j["generator_version"] = ep.provenance.generator_version;
-  if (!ep.provenance.note.empty()) j["note"] = ep.provenance.note;
+  j["source"] = rec.provenance.source;
+  j["generator"] = rec.provenance.generator;
+  j["generator_version"] = rec.provenance.generator_version;
+  if (!rec.provenance.note.empty()) j["note"] = rec.provenance.note;
   j["imported_from"] = path;
-  j["image_storage"] = std::string(sim::FrameStorageName(ep.storage));
-  if (!ep.final_state.empty()) j["goal_reached"] = ep.goal_reached;
+  j["image_storage"] = std::string(recording::FrameStorageName(rec.storage));
+  if (!rec.final_state.empty()) j["goal_reached"] = rec.goal_reached;
   return j.dump();
 }
 
-// Frame `f` of window `w`: its file (named in episode.json's frames[], which must stay
-// inside `dir`), its metadata and its label vectors. `source` is episode.json's path.
+// Frame `f` of window `w`: its file (checked by the reader to lie inside `dir`), its
+// metadata and its label vectors. `source` is episode.json's path.
 absl::StatusOr<PlannedFrame> PlanFrame(const std::filesystem::path& dir, const std::string& source,
-                                       const nlohmann::json& files, const sim::Episode& ep, const sim::SkillWindow& w,
-                                       int f) {
+                                       const recording::Recording& rec, const recording::RecordedWindow& w, int f) {
   const int index = w.first_frame + f;
-  if (index < 0 || static_cast<size_t>(index) >= files.size() || !files[index].contains("file") ||
-      !files[index]["file"].is_string())
-    return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: no file name"));
-  const std::string rel = files[index]["file"].get<std::string>();
-  const std::filesystem::path relp = std::filesystem::path(rel).lexically_normal();
-  if (relp.is_absolute() || relp.empty() || *relp.begin() == "..")
-    return absl::InvalidArgumentError(absl::StrCat(source, ": frames[", index, "]: file '", rel,
-                                                   "' must be a path inside the episode directory"));
+  const auto at = static_cast<size_t>(f);
+  const std::string& rel = w.files[at];
   PlannedFrame pf;
-  pf.file = (dir / relp).string();
+  pf.file = (dir / rel).string();
   v1::Frame& m = pf.meta;
   m.set_encoding(EncodingFromFileName(rel));
   if (m.encoding() == v1::IMAGE_ENCODING_UNSPECIFIED)
@@ -110,71 +101,62 @@ absl::StatusOr<PlannedFrame> PlanFrame(const std::filesystem::path& dir, const s
   m.set_sequence(index);
   m.set_step(w.step);
   m.set_window_index(f);
-  m.set_width(ep.frame_width);
-  m.set_height(ep.frame_height);
-  if (ep.storage == sim::FrameStorage::kCropped) {  // full camera frames are not cropped yet
-    m.mutable_crop()->set_x(ep.crop.x);
-    m.mutable_crop()->set_y(ep.crop.y);
-    m.mutable_crop()->set_side(ep.crop.side);
-    m.mutable_crop()->set_output_size(ep.frame_width);
+  m.set_width(rec.frame_width);
+  m.set_height(rec.frame_height);
+  if (rec.storage == recording::FrameStorage::kCropped) {  // full camera frames are not cropped yet
+    m.mutable_crop()->set_x(rec.crop.x);
+    m.mutable_crop()->set_y(rec.crop.y);
+    m.mutable_crop()->set_side(rec.crop.side);
+    m.mutable_crop()->set_output_size(rec.frame_width);
   }
-  if (static_cast<size_t>(f) < w.labels.size()) pf.labels = w.labels[f];
-  if (static_cast<size_t>(f) < w.truth.size()) pf.truth = w.truth[f].value;
+  if (at < w.labels.size()) pf.labels = w.labels[at];
+  if (at < w.truth.size()) pf.truth = w.truth[at];
   return pf;
 }
 
-// Reads and validates the directory with the simulator's reader (ct_sim: format, version,
-// task, skills, concepts, windows tiling the frames, label vectors, every frame file
-// present), then lays out the rows to write. Frame images are not decoded: the store keeps
-// the files' bytes as they are.
-absl::StatusOr<ImportPlan> ReadPlan(const std::filesystem::path& dir) {
-  sim::EpisodeReadOptions read;
-  read.load_frames = false;
-  ASSIGN_OR_RETURN(sim::Episode ep, sim::ReadEpisodeDir(dir.string(), read));
+// Who labelled the frames: the store's annotator id and model for them.
+void PlanAnnotator(const std::optional<recording::AnnotatorRecord>& a, ImportPlan* plan) {
+  if (a && a->kind == "simulated") {
+    plan->annotator = kSimulatedVlmAnnotator;
+    plan->annotator_model = a->id;
+  } else if (a) {
+    plan->annotator = a->id;         // e.g. "openai"
+    plan->annotator_model = a->kind;  // e.g. "gpt-5.1"
+  } else {
+    plan->annotator = "unknown-annotator";
+  }
+}
+
+// Reads and validates the directory against the store's task (see the top of this file),
+// then lays out the rows to write. Frame images are not decoded: the store keeps the
+// files' bytes as they are.
+absl::StatusOr<ImportPlan> ReadPlan(const std::filesystem::path& dir, const recording::VocabularyLookup& vocabulary) {
+  ASSIGN_OR_RETURN(recording::Recording rec,
+                   recording::ReadEpisodeDir(dir.string(), {.load_frames = false, .vocabulary = vocabulary}));
   const std::string source = (dir / "episode.json").string();
-  if (ep.storage == sim::FrameStorage::kNone)
+  if (rec.storage == recording::FrameStorage::kNone)
     return absl::InvalidArgumentError(absl::StrCat(
         source, ": image.storage is \"none\"; the store imports episodes with their frames (labels hang on frames)"));
-
-  // ReadEpisodeDir has validated the JSON; read it once more for the frame file names.
-  ASSIGN_OR_RETURN(std::string text, util::ReadFile(source));
-  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.contains("frames") || !j["frames"].is_array())
-    return absl::InvalidArgumentError(absl::StrCat(source, ": changed while it was being read"));
-  const nlohmann::json& files = j["frames"];
-
   ImportPlan plan;
   v1::Episode& out = plan.episode;
-  out.set_task(ep.task);
-  out.set_split(std::string(sim::SplitName(ep.split)));
-  out.set_seed(ep.seed);
-  if (ep.annotator && ep.annotator->kind == "simulated") {
-    plan.annotator = kSimulatedVlmAnnotator;
-    plan.annotator_model = ep.annotator->id;
-  } else if (ep.annotator) {
-    plan.annotator = ep.annotator->id;         // e.g. "openai"
-    plan.annotator_model = ep.annotator->kind;  // e.g. "gpt-5.1"
-  } else {
-    plan.annotator = "unknown-annotator";
-  }
-  const bool copied_labels = !ep.annotator || ep.annotator->labelled_frames == "first_frame_of_window";
-  plan.concepts = ep.concepts;
-  for (const sim::SkillWindow& w : ep.windows) {
+  out.set_task(rec.task);
+  out.set_split(rec.split);
+  out.set_seed(rec.seed);
+  PlanAnnotator(rec.annotator, &plan);
+  const bool copied_labels = !rec.annotator || rec.annotator->labelled_frames == "first_frame_of_window";
+  plan.concepts = rec.concepts;
+  for (const recording::RecordedWindow& w : rec.windows) {
     auto* st = out.add_steps();
     st->set_index(w.step);
     st->set_skill(w.skill);
-    st->set_num_frames(w.num_frames());
-    for (int f = 0; f < w.num_frames(); ++f) {
-      ASSIGN_OR_RETURN(PlannedFrame pf, PlanFrame(dir, source, files, ep, w, f));
+    st->set_num_frames(w.num_frames);
+    for (int f = 0; f < w.num_frames; ++f) {
+      ASSIGN_OR_RETURN(PlannedFrame pf, PlanFrame(dir, source, rec, w, f));
       pf.labels_copied = copied_labels && f != 0;
       plan.frames.push_back(std::move(pf));
     }
   }
-  out.set_provenance(ProvenanceJson(ep, dir.string()));
-
-  // The task's library, for a store that has none yet.
-  const sim::TaskSpec& spec = ep.spec();
-  plan.library = sim::SkillLibraryProto(spec);
+  out.set_provenance(ProvenanceJson(rec, dir.string()));
   return plan;
 }
 
@@ -187,11 +169,29 @@ std::string DeriveEpisodeId(const std::filesystem::path& dir, const std::string&
 
 }  // namespace
 
+absl::StatusOr<recording::TaskVocabulary> Store::StoredVocabulary(const std::string& task) {
+  auto missing = [&](const char* what) {
+    return absl::FailedPreconditionError(absl::StrCat("the store has no ", what, " for task '", task,
+                                                      "': store the task first (ctree store init-task --task ", task,
+                                                      ", or PutConceptSet and PutSkillLibrary)"));
+  };
+  absl::StatusOr<v1::ConceptSet> set = GetConceptSet(task, 0);
+  if (absl::IsNotFound(set.status())) return missing("concept set");
+  RETURN_IF_ERROR(set.status());
+  absl::StatusOr<v1::SkillLibrary> library = GetSkillLibrary(task);
+  if (absl::IsNotFound(library.status())) return missing("skill library");
+  RETURN_IF_ERROR(library.status());
+  recording::TaskVocabulary vocabulary;
+  for (const v1::Concept& c : set->concepts()) vocabulary.concepts.push_back(c.name());
+  for (const v1::Skill& s : library->skills()) vocabulary.skills.push_back(s.name());
+  return vocabulary;
+}
+
 absl::StatusOr<v1::Episode> Store::ImportEpisodeDir(const std::string& path, const std::string& episode_id,
                                                     const std::string& robot_id) {
   if (path.empty()) return absl::InvalidArgumentError("import path is empty");
   const std::filesystem::path dir(path);
-  ASSIGN_OR_RETURN(ImportPlan plan, ReadPlan(dir));
+  ASSIGN_OR_RETURN(ImportPlan plan, ReadPlan(dir, [this](const std::string& task) { return StoredVocabulary(task); }));
   v1::Episode& ep = plan.episode;
   ep.set_episode_id(episode_id.empty() ? DeriveEpisodeId(dir, ep.task()) : episode_id);
   ep.set_robot_id(robot_id);
@@ -202,21 +202,6 @@ absl::StatusOr<v1::Episode> Store::ImportEpisodeDir(const std::string& path, con
   RETURN_IF_ERROR(txn.Begin());
   NewFileSet new_files;
   RETURN_IF_ERROR(InsertEpisodeRows(ep));
-  // A store that knows nothing of the task yet gets the episode's concept set (frozen: it
-  // is the reviewed set the simulator labels with) and the task's skill library.
-  {
-    ASSIGN_OR_RETURN(bool has_set, internal::Exists(*db_, "SELECT 1 FROM concept_sets WHERE task = ?", ep.task()));
-    if (!has_set) {
-      v1::ConceptSet set;
-      set.set_task(ep.task());
-      set.set_version(1);
-      set.set_frozen(true);
-      for (const std::string& c : plan.concepts) set.add_concepts()->set_name(c);
-      RETURN_IF_ERROR(InsertConceptSetRows(set));
-    }
-    ASSIGN_OR_RETURN(bool has_lib, internal::Exists(*db_, "SELECT 1 FROM skill_libraries WHERE task = ?", ep.task()));
-    if (!has_lib) RETURN_IF_ERROR(UpsertSkillLibrary(plan.library));
-  }
   const int64_t now = NowNs();
   for (size_t i = 0; i < plan.frames.size(); ++i) {
     PlannedFrame& pf = plan.frames[i];

@@ -54,6 +54,10 @@
 #include "concepttree/v1/model.pb.h"
 #include "concepttree/v1/store.pb.h"
 
+namespace concepttree::recording {
+struct TaskVocabulary;  // common/recording/episode_dir.h
+}  // namespace concepttree::recording
+
 namespace concepttree::store {
 
 class NewFileSet;
@@ -116,7 +120,9 @@ class Store {
   // Imports an episode directory (docs/EPISODE_FORMAT.md) in one transaction: the episode,
   // its steps, every frame and the labels in episode.json, or nothing at all (no rows, no
   // new image files) when anything is wrong. Empty `episode_id` derives it from the
-  // directory name. Errors name the file and the field.
+  // directory name. Errors name the file and the field. The task must be stored first (its
+  // concept set and skill library; FAILED_PRECONDITION otherwise), and the episode's
+  // concepts are its latest concept set's, in order.
   absl::StatusOr<v1::Episode> ImportEpisodeDir(const std::string& path, const std::string& episode_id,
                                                const std::string& robot_id);
 
@@ -211,6 +217,9 @@ class Store {
   // Helpers that run inside an open transaction (mu_ held), by aggregate.
   // Tasks (store.cc).
   absl::Status EnsureTask(const std::string& task);
+  // The task's latest concept set and its library's skills, for the import's reader
+  // (episode_import.cc; takes mu_, so not inside a transaction).
+  absl::StatusOr<recording::TaskVocabulary> StoredVocabulary(const std::string& task);
   // Concept sets and libraries (concept_sets.cc). A new concept-set version
   // (set.version() >= 1) with its concepts, frozen if set.frozen().
   absl::Status InsertConceptSetRows(const v1::ConceptSet& set);

@@ -69,7 +69,25 @@ TEST_F(StackIntegration, WholePath) {
   auto trainer = v1::TrainerService::NewStub(MakeChannel(stack_->Address("trainer")));
   auto policy = v1::PolicyService::NewStub(MakeChannel(stack_->Address("policy")));
 
-  // 1. Simulated training episodes, written in the episode format and imported.
+  // 1. The task (its concept set and skill library, as `ctree store init-task` stores them),
+  // then simulated training episodes, written in the episode format and imported.
+  {
+    const sim::TaskSpec& spec = sim::GetTask(kTask);
+    v1::PutConceptSetRequest set;
+    set.mutable_concept_set()->set_task(spec.id);
+    set.mutable_concept_set()->set_frozen(true);
+    for (const std::string& c : spec.concepts) set.mutable_concept_set()->add_concepts()->set_name(c);
+    v1::PutConceptSetResponse set_out;
+    grpc::ClientContext c1;
+    SetDeadline(&c1, 10000);
+    ASSERT_TRUE(store->PutConceptSet(&c1, set, &set_out).ok());
+    v1::PutSkillLibraryRequest lib;
+    *lib.mutable_library() = sim::SkillLibraryProto(spec);
+    v1::PutSkillLibraryResponse lib_out;
+    grpc::ClientContext c2;
+    SetDeadline(&c2, 10000);
+    ASSERT_TRUE(store->PutSkillLibrary(&c2, lib, &lib_out).ok());
+  }
   int64_t total_frames = 0;
   for (int e = 0; e < 3; ++e) {
     auto ep = sim::GenerateEpisode(kTask, sim::Split::kTrain, 100 + e);

@@ -303,7 +303,7 @@ TEST_F(CorruptEpisodeTest, ContentErrorsNameTheProblem) {
       {"unknown_skill", [](Json& j) { j["skills"][1]["skill"] = "move(banana, fridge)"; }, "unknown skill 'move(banana, fridge)'"},
       {"unknown_concept", [](Json& j) { j["concepts"][2] = "round_purple_object_on_counter"; },
        "unknown concept 'round_purple_object_on_counter'"},
-      {"concept_order", [](Json& j) { std::swap(j["concepts"][0], j["concepts"][1]); }, "in the paper's order"},
+      {"concept_order", [](Json& j) { std::swap(j["concepts"][0], j["concepts"][1]); }, "in the task's order"},
       {"label_value", [](Json& j) { j["frames"][4]["labels"][0] = 2; }, "frames[4]: 'labels'[0] must be 0 or 1"},
       {"label_length", [](Json& j) { j["frames"][4]["labels"].erase(0); }, "'labels' has 16 values, the concept set has 17"},
       {"window_gap", [](Json& j) { j["skills"][1]["first_frame"] = 51; }, "first_frame is 51"},

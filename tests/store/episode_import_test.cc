@@ -1,5 +1,6 @@
 // Episode import: directories written by the simulator's own writer (sim::WriteEpisodeDir),
-// small enough to build by hand, then imported, and corrupted in the ways that matter.
+// small enough to build by hand, then imported into a store that holds the task, and
+// corrupted in the ways that matter.
 #include <filesystem>
 #include <fstream>
 
@@ -24,7 +25,15 @@ using Json = nlohmann::json;
 using testing::kPerWindow;
 using testing::kSide;
 using testing::SmallEpisode;
+using testing::TaskConceptSet;
+using testing::TaskSkillLibrary;
 using testing::WriteSmallEpisode;
+
+// What `ctree store init-task` stores: the task's concept set and skill library.
+void StoreTask(Store& store, const std::string& task) {
+  ASSERT_TRUE(store.PutConceptSet(TaskConceptSet(task)).ok());
+  ASSERT_TRUE(store.PutSkillLibrary(TaskSkillLibrary(task)).ok());
+}
 
 void Write(const std::filesystem::path& p, const std::string& bytes) {
   std::ofstream(p, std::ios::binary | std::ios::trunc) << bytes;
@@ -43,6 +52,7 @@ class EpisodeImportTest : public ::testing::TestWithParam<bool> {
     auto s = Store::Open(opt);
     ASSERT_TRUE(s.ok()) << s.status();
     store_ = *std::move(s);
+    StoreTask(*store_, "fruits-snacks");
   }
 
   int FrameFiles() const {
@@ -52,9 +62,9 @@ class EpisodeImportTest : public ::testing::TestWithParam<bool> {
     return n;
   }
 
-  // Nothing of a failed import remains: no task, episode, frame row or image file.
+  // Nothing of a failed import remains: no episode, frame row or image file, no other task.
   void ExpectEmpty() {
-    EXPECT_TRUE(store_->ListTasks()->empty());
+    EXPECT_THAT(*store_->ListTasks(), ElementsAre("fruits-snacks"));
     EXPECT_TRUE(store_->ListEpisodes("", "")->empty());
     EXPECT_EQ(store_->GetFrame(1).status().code(), absl::StatusCode::kNotFound);
     EXPECT_EQ(FrameFiles(), 0);
@@ -85,18 +95,6 @@ TEST_P(EpisodeImportTest, ImportsEpisodeFramesLabelsAndTruth) {
   ASSERT_EQ(ep->steps_size(), 2);
   EXPECT_EQ(ep->steps(1).skill(), spec.expert_sequence[1]);
   EXPECT_EQ(ep->steps(1).num_frames(), kPerWindow);
-
-  // A store new to the task gets its concept set (frozen) and skill library.
-  EXPECT_THAT(*store_->ListTasks(), ElementsAre("fruits-snacks"));
-  auto set = store_->GetConceptSet("fruits-snacks", 0);
-  ASSERT_TRUE(set.ok()) << set.status();
-  EXPECT_TRUE(set->frozen());
-  ASSERT_EQ(set->concepts_size(), spec.num_concepts());
-  EXPECT_EQ(set->concepts(0).name(), spec.concepts[0]);
-  auto lib = store_->GetSkillLibrary("fruits-snacks");
-  ASSERT_TRUE(lib.ok()) << lib.status();
-  EXPECT_EQ(lib->skills_size(), static_cast<int>(spec.skills.size()));
-  EXPECT_EQ(lib->expert_sequence_size(), spec.num_steps());
 
   const FrameQuery req{.episode_id = ep->episode_id(), .with_images = true};
   std::vector<v1::Frame> frames;
@@ -169,6 +167,7 @@ TEST(EpisodeImportRendered, ImportsARenderedSimulatedEpisode) {
   auto opened = Store::Open(so);
   ASSERT_TRUE(opened.ok()) << opened.status();
   std::unique_ptr<Store> store = *std::move(opened);
+  StoreTask(*store, "heat-bread");
   const sim::TaskSpec& spec = sim::GetTask("heat-bread");
   sim::EpisodeOptions opt;
   opt.skills = {spec.expert_sequence[0], spec.expert_sequence[1]};
@@ -193,6 +192,44 @@ TEST(EpisodeImportRendered, ImportsARenderedSimulatedEpisode) {
                 return absl::OkStatus();
               }).ok());
   EXPECT_EQ(decision_frames, 2);
+}
+
+// The store checks an episode against its own record of the task, not against the simulator's
+// catalogue: the task must be stored first, and the episode's concepts are its concept set's.
+TEST(EpisodeImportTask, TheTaskMustBeStoredFirst) {
+  testing::TempDir tmp;
+  auto opened = Store::Open({});
+  ASSERT_TRUE(opened.ok()) << opened.status();
+  Store& store = **opened;
+  const auto ep_dir = tmp.path() / "ep";
+  WriteSmallEpisode(ep_dir);
+  auto r = store.ImportEpisodeDir(ep_dir.string(), "e", "");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition) << r.status();
+  EXPECT_THAT(r.status().message(), HasSubstr("no concept set for task 'fruits-snacks'"));
+  EXPECT_THAT(r.status().message(), HasSubstr("ctree store init-task --task fruits-snacks"));
+  EXPECT_THAT(r.status().message(), HasSubstr("episode.json"));
+
+  // A concept set alone is not enough: the windows' skills are checked against the library.
+  v1::ConceptSet reordered = TaskConceptSet("fruits-snacks");
+  reordered.set_frozen(false);
+  std::swap(*reordered.mutable_concepts(0), *reordered.mutable_concepts(1));
+  ASSERT_TRUE(store.PutConceptSet(reordered).ok());
+  r = store.ImportEpisodeDir(ep_dir.string(), "e", "");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition) << r.status();
+  EXPECT_THAT(r.status().message(), HasSubstr("no skill library for task 'fruits-snacks'"));
+
+  // The stored set's order is the label order: an episode in another order is refused.
+  ASSERT_TRUE(store.PutSkillLibrary(TaskSkillLibrary("fruits-snacks")).ok());
+  r = store.ImportEpisodeDir(ep_dir.string(), "e", "");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << r.status();
+  EXPECT_THAT(r.status().message(), HasSubstr("concepts: must be the 17 concepts of task fruits-snacks in the task's order"));
+  EXPECT_TRUE(store.ListEpisodes("", "")->empty());
+
+  // The latest version in the episode's order: imported.
+  ASSERT_TRUE(store.PutConceptSet(TaskConceptSet("fruits-snacks")).ok());
+  r = store.ImportEpisodeDir(ep_dir.string(), "e", "");
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->num_frames(), 2 * kPerWindow);
 }
 
 TEST_P(EpisodeImportTest, MissingFrameFileIsNotFoundAndLeavesNothing) {

@@ -1,4 +1,5 @@
-// A small simulated episode written with the simulator's own writer, for import tests.
+// A small simulated episode written with the simulator's own writer, and the task records a
+// store needs before it imports one (its concept set and skill library), for import tests.
 #pragma once
 
 #include <filesystem>
@@ -6,6 +7,8 @@
 #include "common/sim/episode.h"
 #include "common/sim/episode_io.h"
 #include "common/sim/task.h"
+#include "common/sim/task_proto.h"
+#include "concepttree/v1/common.pb.h"
 #include "gtest/gtest.h"
 
 namespace concepttree::store::testing {
@@ -57,5 +60,16 @@ inline void WriteSmallEpisode(const std::filesystem::path& dir) {
   absl::Status s = sim::WriteEpisodeDir(SmallEpisode(), dir.string());
   ASSERT_TRUE(s.ok()) << s;
 }
+
+// The catalogue task's concept set (frozen, as `ctree store init-task` stores it) and its
+// skill library: what a store must hold before it imports an episode of the task.
+inline v1::ConceptSet TaskConceptSet(const std::string& task) {
+  v1::ConceptSet set;
+  set.set_task(task);
+  set.set_frozen(true);
+  for (const std::string& c : sim::GetTask(task).concepts) set.add_concepts()->set_name(c);
+  return set;
+}
+inline v1::SkillLibrary TaskSkillLibrary(const std::string& task) { return sim::SkillLibraryProto(sim::GetTask(task)); }
 
 }  // namespace concepttree::store::testing

@@ -197,6 +197,14 @@ TEST_F(StoreServiceTest, UnaryCallsRoundTripAndMapErrorCodes) {
 TEST_F(StoreServiceTest, ImportEpisodeInsideTheImportRoot) {
   const std::string dir = dir_.file("imports/cola/train_000");
   store::testing::WriteSmallEpisode(dir);
+  v1::PutConceptSetRequest set;
+  *set.mutable_concept_set() = store::testing::TaskConceptSet("fruits-snacks");
+  v1::PutConceptSetResponse set_out;
+  ASSERT_TRUE(stub_->PutConceptSet(Ctx().get(), set, &set_out).ok());
+  v1::PutSkillLibraryRequest lib;
+  *lib.mutable_library() = store::testing::TaskSkillLibrary("fruits-snacks");
+  v1::PutSkillLibraryResponse lib_out;
+  ASSERT_TRUE(stub_->PutSkillLibrary(Ctx().get(), lib, &lib_out).ok());
   v1::ImportEpisodeRequest imp;
   imp.set_path(dir);
   imp.set_robot_id("panda-sim");
