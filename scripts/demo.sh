@@ -143,8 +143,9 @@ PY
   wrong=$($ctree audit "${A[@]}" --mismatch --limit 50 | awk -v t="$task-eval" '$2 ~ t && !found {print $1; found = 1}')
   if [[ -n $wrong ]]; then
     $ctree diagnose "${A[@]}" "$wrong" | tee "$out/report/$task.diagnosis.txt"
-    edit=$(grep -o -m1 -- '--set [^ ]*' "$out/report/$task.diagnosis.txt" | cut -d' ' -f2)
-    $ctree intervene "${A[@]}" "$wrong" --set "$edit" --operator demo | tee "$out/report/$task.intervention.txt"
+    # Every edit of the suggestion (one, or more when no single concept reaches the correct path).
+    read -r -a edits <<< "$(grep -m1 'suggested: ctree intervene' "$out/report/$task.diagnosis.txt" | grep -o -- '--set [^ ]*' | tr '\n' ' ')"
+    $ctree intervene "${A[@]}" "$wrong" "${edits[@]}" --operator demo | tee "$out/report/$task.intervention.txt"
   else
     echo "no wrong decision in the evaluation episodes of $task" | tee "$out/report/$task.diagnosis.txt"
   fi

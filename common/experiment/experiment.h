@@ -203,6 +203,7 @@ struct InterventionResult {
   bool history = false;
   auto Key() const { return std::tie(task, history); }
   int errors = 0, diagnosed = 0, fixed = 0, truth_agrees = 0;  // summed over seeds
+  int single_edit = 0;  // diagnosed cases that one concept's edit fixes (summed over seeds)
   PerSeed fix_rate{};                                            // per seed (NaN-free: seeds with errors)
   std::vector<std::pair<int, InterventionCase>> cases{};         // (seed, case), all of them
 };

@@ -407,8 +407,9 @@ absl::StatusOr<InterventionSummary> StudyInterventions(const TaskData& data, con
       c.value = d->value;
       c.threshold = d->threshold;
       c.suggested = d->suggested_value;
-      ASSIGN_OR_RETURN(tree::Intervention iv,
-                       tree::Intervene(run.model, run.inputs[st.row], {{d->feature, d->suggested_value}}));
+      c.edits = static_cast<int>(d->edits.size());
+      s.single_edit += d->single_edit ? 1 : 0;
+      ASSIGN_OR_RETURN(tree::Intervention iv, tree::Intervene(run.model, run.inputs[st.row], d->edits));
       c.after = run.model.classes[iv.after.predicted_class];
       for (const auto& ps : iv.before.steps) c.path_before.push_back(FormatPathStep(ps));
       for (const auto& ps : iv.after.steps) c.path_after.push_back(FormatPathStep(ps));
@@ -418,7 +419,7 @@ absl::StatusOr<InterventionSummary> StudyInterventions(const TaskData& data, con
       // history copy is a copy of the current frame).
       const TestStep& frame = c.is_history && k > 0 ? ep.steps[k - 1] : st;
       c.truth = frame.truth[d->concept_ref.concept_index];
-      c.truth_agrees = (d->required == tree::Branch::kRight) == (c.truth == 1);
+      c.truth_agrees = (d->suggested_value > 0.5) == (c.truth == 1);
       s.truth_agrees += c.truth_agrees ? 1 : 0;
       s.cases.push_back(std::move(c));
     }

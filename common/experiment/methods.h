@@ -210,10 +210,11 @@ struct InterventionCase {
   std::string concept_name;   // the divergent node's concept
   bool is_history = false;    // the c_{t-1} copy
   double value = 0, threshold = 0, suggested = 0;
-  std::string after;          // prediction after the single edit
+  int edits = 0;              // concepts edited to reach the target leaf (1: the divergent one alone)
+  std::string after;          // prediction after the edits
   bool fixed = false;
   int truth = -1;             // ground truth of that concept at that frame (0/1)
-  bool truth_agrees = false;  // the edit moves the concept towards its ground truth
+  bool truth_agrees = false;  // the divergent concept's suggested value, read at 0.5, is its ground truth
   // The decision paths before and after the edit, one predicate per node:
   // "bread_inside_microwave <= 0.578 (0.555)" / "prev_door_open > 0.412 (0.903)".
   std::vector<std::string> path_before, path_after;
@@ -227,11 +228,13 @@ struct InterventionSummary {
   int diagnosed = 0;
   int fixed = 0;
   int truth_agrees = 0;
+  int single_edit = 0;
   std::vector<InterventionCase> cases;
 };
 
-// For every wrong test decision of `run`: Diagnose (tree/diagnosis.h), edit the one
-// divergent concept to the suggested value, recompute the decision.
+// For every wrong test decision of `run`: Diagnose (tree/diagnosis.h), apply its edits
+// (the divergent concept inside the target path's interval, and any other concept that path
+// needs), recompute the decision.
 absl::StatusOr<InterventionSummary> StudyInterventions(const TaskData& data, const TreeRun& run);
 
 }  // namespace concepttree::experiment

@@ -338,22 +338,25 @@ void InterventionsSection(const ExperimentResults& r, std::string* out) {
   add("## 4. Intervention study");
   add("");
   add("Every wrong ConceptTree test decision (main setting, all seeds): the correct-skill leaf with the longest shared "
-      "prefix gives the divergent node (App. F); its one concept is set to the suggested value (0 or 1, on the other "
-      "side of the threshold) and the tree re-run. \"Fixed\": the edited input reaches the expected skill. \"Agrees "
-      "with truth\": the suggested value matches the simulator's ground truth of that concept at that frame (the "
-      "concept layer had misread it).");
+      "prefix gives the divergent node (App. F); its concept is set to the suggested value — inside the interval every "
+      "node of that leaf's path allows it (0 or 1 where the interval holds one) — and any other concept that path "
+      "needs on its other side is edited too; then the tree is re-run. \"One concept suffices\": the divergent "
+      "concept's edit alone reaches the leaf. \"Fixed\": the edited input reaches the expected skill (all diagnosed "
+      "cases, by construction). \"Agrees with truth\": the suggested value, read at 0.5, is the simulator's ground "
+      "truth of that concept at that frame (the concept layer had misread it).");
   add("");
-  add("| Task | H | errors | diagnosed | fixed by one edit | edit agrees with truth |");
-  add("|---|---|---|---|---|---|");
+  add("| Task | H | errors | diagnosed | one concept suffices | fixed by the suggested edits | edit agrees with truth |");
+  add("|---|---|---|---|---|---|---|");
   int te = 0, tf = 0, ta = 0;
   for (const auto& x : r.interventions) {
     add(absl::StrCat("| ", TaskName(r, x.task), " | ", x.history ? "yes" : "no", " | ", x.errors, " | ", x.diagnosed,
-                     " | ", Frac(x.fixed, x.errors), " | ", Frac(x.truth_agrees, x.diagnosed), " |"));
+                     " | ", Frac(x.single_edit, x.diagnosed), " | ", Frac(x.fixed, x.errors), " | ",
+                     Frac(x.truth_agrees, x.diagnosed), " |"));
     te += x.errors;
     tf += x.fixed;
     ta += x.truth_agrees;
   }
-  add(absl::StrCat("| all | | ", te, " | | ", Frac(tf, te), " | |"));
+  add(absl::StrCat("| all | | ", te, " | | | ", Frac(tf, te), " | |"));
   add("");
   // A case study like the paper's Fig. "Decision-path diagnosis": prefer Heat-Bread with history.
   const InterventionCase* pick = nullptr;
@@ -380,9 +383,10 @@ void InterventionsSection(const ExperimentResults& r, std::string* out) {
                         pick->predicted));
     add("");
     add(absl::StrCat("- path before: ", absl::StrJoin(pick->path_before, " → "), " → **", pick->predicted, "**"));
-    add(absl::StrFormat("- divergent concept: `%s%s` = %.3f vs threshold %.3f; set to %.0f (ground truth %d)",
+    add(absl::StrFormat("- divergent concept: `%s%s` = %.3f vs threshold %.3f; set to %.4g (ground truth %d)%s",
                         pick->is_history ? "prev_" : "", pick->concept_name, pick->value, pick->threshold,
-                        pick->suggested, pick->truth));
+                        pick->suggested, pick->truth,
+                        pick->edits > 1 ? absl::StrCat(", with ", pick->edits - 1, " other concept(s) the path needs") : ""));
     add(absl::StrCat("- path after: ", absl::StrJoin(pick->path_after, " → "), " → **", pick->after, "**"));
     add("");
   }

@@ -212,6 +212,7 @@ json InterventionsJson(const ExperimentResults& r) {
                    {"diagnosed", x.diagnosed},
                    {"fixed", x.fixed},
                    {"edit_agrees_with_truth", x.truth_agrees},
+                   {"single_edit", x.single_edit},
                    {"fix_rate", x.errors > 0 ? json(static_cast<double>(x.fixed) / x.errors) : json(nullptr)},
                    {"fix_rate_over_seeds", MSJson(x.fix_rate)}});
     te += x.errors;
@@ -232,6 +233,7 @@ json InterventionsJson(const ExperimentResults& r) {
                        {"value", c.value},
                        {"threshold", c.threshold},
                        {"suggested", c.suggested},
+                       {"edits", c.edits},
                        {"after", c.after},
                        {"fixed", c.fixed},
                        {"truth", c.truth},

@@ -256,6 +256,7 @@ absl::Status SeedStudy::MainTrees(const ConceptOutputs& main) {
     ivr.diagnosed += iv.diagnosed;
     ivr.fixed += iv.fixed;
     ivr.truth_agrees += iv.truth_agrees;
+    ivr.single_edit += iv.single_edit;
     if (iv.errors > 0) ivr.fix_rate.push_back(static_cast<double>(iv.fixed) / iv.errors);
     for (auto& c : iv.cases) ivr.cases.emplace_back(s_, std::move(c));
 

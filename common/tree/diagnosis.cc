@@ -1,12 +1,85 @@
 #include "common/tree/diagnosis.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 
 namespace concepttree::tree {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// lower < x <= upper, what the nodes of one root-to-leaf path allow a feature. The tree
+// compares float32(x) (tree_model.h), so Contains does too.
+struct Interval {
+  double lower = -kInf;
+  double upper = kInf;
+  bool Contains(double v) const {
+    const double f = static_cast<float>(v);
+    return f > lower && f <= upper;
+  }
+  bool Empty() const { return !(lower < upper); }
+};
+
+Interval PathInterval(const TreeModel& m, const std::vector<int>& nodes, int feature) {
+  Interval iv;
+  for (size_t i = 0; i + 1 < nodes.size(); ++i) {
+    const int n = nodes[i];
+    if (m.feature[n] != feature) continue;
+    if (nodes[i + 1] == m.children_left[n]) iv.upper = std::min(iv.upper, m.threshold[n]);
+    else iv.lower = std::max(iv.lower, m.threshold[n]);
+  }
+  return iv;
+}
+
+// A value inside `iv` for a concept now at `current` (outside it): the concept's "false" (0)
+// or "true" (1) where the interval holds one — the one towards the interval first — else the
+// middle of a bounded interval, else a step inside its one bound.
+double ValueInside(const Interval& iv, double current) {
+  const double towards = current > iv.upper ? 0.0 : 1.0;
+  for (double c : {towards, 1.0 - towards})
+    if (iv.Contains(c)) return c;
+  if (std::isfinite(iv.lower) && std::isfinite(iv.upper)) {
+    const double mid = iv.lower + (iv.upper - iv.lower) / 2;
+    if (iv.Contains(mid)) return mid;
+    // A float32-narrow interval: the largest float32 at or below `upper`.
+    float below = static_cast<float>(iv.upper);
+    if (below > iv.upper) below = std::nextafter(below, -std::numeric_limits<float>::infinity());
+    return below;
+  }
+  if (std::isfinite(iv.upper)) return iv.upper - std::max(std::abs(iv.upper) * 1e-3, 1e-3);
+  return iv.lower + std::max(std::abs(iv.lower) * 1e-3, 1e-3);
+}
+
+// The edits that put `row` on the path `nodes` (root .. leaf): one per feature tested on
+// it whose value lies outside its interval, in path order; false if the path is empty
+// (contradictory thresholds).
+bool EditsToReach(const TreeModel& m, std::span<const double> row, const std::vector<int>& nodes,
+                  std::vector<ConceptEdit>* edits) {
+  edits->clear();
+  std::vector<int> seen;
+  for (size_t i = 0; i + 1 < nodes.size(); ++i) {
+    const int f = m.feature[nodes[i]];
+    if (std::find(seen.begin(), seen.end(), f) != seen.end()) continue;
+    seen.push_back(f);
+    const Interval iv = PathInterval(m, nodes, f);
+    if (iv.Empty()) return false;
+    if (!iv.Contains(row[f])) edits->push_back({f, ValueInside(iv, row[f])});
+  }
+  return true;
+}
+
+int SharedPrefix(const std::vector<int>& a, const std::vector<int>& b) {
+  int n = 0;
+  while (n < static_cast<int>(a.size()) && n < static_cast<int>(b.size()) && a[n] == b[n]) ++n;
+  return n;
+}
+
+}  // namespace
 
 std::vector<int> NodePath(const TreeModel& m, int node) {
   std::vector<int> parent(m.num_nodes(), -1);
@@ -33,19 +106,22 @@ absl::StatusOr<Diagnosis> Diagnose(const TreeModel& m, std::span<const double> r
   for (const auto& s : d.error_path.steps) err_nodes.push_back(s.node);
   err_nodes.push_back(d.error_path.leaf);
 
+  // The nearest reachable leaf of the expected class: longest shared prefix, then fewest
+  // edits, then the lowest node id (the scan order).
   int best_leaf = -1, best_lcp = -1;
   std::vector<int> best_nodes;
+  std::vector<ConceptEdit> edits;
   for (int n = 0; n < m.num_nodes(); ++n) {
     if (!m.is_leaf(n) || m.LeafClass(n) != expected_class) continue;
     std::vector<int> nodes = NodePath(m, n);
-    int lcp = 0;
-    while (lcp < static_cast<int>(nodes.size()) && lcp < static_cast<int>(err_nodes.size()) &&
-           nodes[lcp] == err_nodes[lcp])
-      ++lcp;
-    if (lcp > best_lcp) {
+    std::vector<ConceptEdit> needed;
+    if (!EditsToReach(m, row, nodes, &needed)) continue;
+    const int lcp = SharedPrefix(nodes, err_nodes);
+    if (lcp > best_lcp || (lcp == best_lcp && needed.size() < edits.size())) {
       best_lcp = lcp;
       best_leaf = n;
       best_nodes = std::move(nodes);
+      edits = std::move(needed);
     }
   }
   if (best_leaf < 0)
@@ -63,12 +139,18 @@ absl::StatusOr<Diagnosis> Diagnose(const TreeModel& m, std::span<const double> r
   d.value = step.value;
   d.taken = step.branch;
   d.required = best_nodes[best_lcp] == m.children_left[d.divergent_node] ? Branch::kLeft : Branch::kRight;
-  // Concepts live in (0, 1): "false" is 0 and "true" is 1 when the threshold allows it.
-  if (d.required == Branch::kLeft) {
-    d.suggested_value = d.threshold >= 0.0 ? 0.0 : d.threshold - std::abs(d.threshold) * 1e-3 - 1e-3;
-  } else {
-    d.suggested_value = d.threshold < 1.0 ? 1.0 : d.threshold + std::abs(d.threshold) * 1e-3 + 1e-3;
-  }
+  const Interval iv = PathInterval(m, best_nodes, d.feature);
+  d.lower = iv.lower;
+  d.upper = iv.upper;
+  // The divergent feature leads the edits (the row is on its wrong side, so it is among them).
+  std::stable_partition(edits.begin(), edits.end(), [&](const ConceptEdit& e) { return e.feature == d.feature; });
+  d.edits = std::move(edits);
+  d.single_edit = d.edits.size() == 1;
+  d.suggested_value = d.edits.front().value;
+  std::vector<double> edited(row.begin(), row.end());
+  for (const ConceptEdit& e : d.edits) edited[e.feature] = e.value;
+  if (m.Path(edited).leaf != d.target_leaf)
+    return absl::InternalError(absl::StrCat("diagnosis: the suggested edits do not reach leaf ", d.target_leaf));
   return d;
 }
 

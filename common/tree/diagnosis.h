@@ -3,12 +3,18 @@
 //
 // For a wrong prediction: among the leaves that predict the expected skill, take the
 // one whose root-to-leaf path shares the longest prefix with the erroneous path (ties:
-// the lowest node id); the last shared node is the divergent node, and its concept
-// (current or history copy) is the intervention target. Intervention edits concept
-// values and recomputes the path without touching the model.
+// the fewest concept edits to reach it, then the lowest node id); the last shared node is
+// the divergent node, and its concept (current or history copy) is the intervention
+// target. The suggested edit puts that concept inside the interval (lower, upper] that
+// every node of the target path constrains it to (0 or 1 where the interval holds one,
+// else a value inside it), so the edited input reaches the target leaf, not just the other
+// side of one threshold. When other concepts on the target path are also on the wrong
+// side, no single-concept edit reaches it: `edits` then lists each of them too, and
+// `single_edit` is false. Applying `edits` always reaches the target leaf (checked).
+// Intervention edits concept values and recomputes the path without touching the model.
 //
 //   ASSIGN_OR_RETURN(Diagnosis d, Diagnose(model, x, "move(mango, fridge)", /*history=*/true, M));
-//   ASSIGN_OR_RETURN(Intervention iv, Intervene(model, x, {{d.feature, d.suggested_value}}));
+//   ASSIGN_OR_RETURN(Intervention iv, Intervene(model, x, d.edits));  // iv.after.leaf == d.target_leaf
 //
 // Thread-safety: pure functions.
 #pragma once
@@ -22,6 +28,11 @@
 #include "common/tree/tree_model.h"
 
 namespace concepttree::tree {
+
+struct ConceptEdit {
+  int feature = 0;
+  double value = 0;
+};
 
 struct Diagnosis {
   DecisionPath error_path;
@@ -37,18 +48,18 @@ struct Diagnosis {
   double value = 0;                   // the sample's value at the divergent node
   Branch taken = Branch::kLeft;       // the erroneous branch
   Branch required = Branch::kRight;   // the branch towards the target leaf
-  double suggested_value = 0;         // a value on the required side (0 or 1 for concepts)
+  // The divergent feature's interval on the target path: lower < x <= upper (±infinity
+  // where the path leaves it unbounded).
+  double lower = 0, upper = 0;
+  double suggested_value = 0;         // inside (lower, upper]: 0 or 1 where it can, else inside
+  std::vector<ConceptEdit> edits;     // the divergent feature first, then any other the path needs
+  bool single_edit = true;            // edits.size() == 1
 };
 
 // FailedPrecondition if the model already predicts `expected`; NotFound if no leaf
-// predicts it; InvalidArgument for a bad row or an unknown class.
+// predicts it (or none can be reached); InvalidArgument for a bad row or an unknown class.
 absl::StatusOr<Diagnosis> Diagnose(const TreeModel& model, std::span<const double> row, std::string_view expected,
                                    bool history, int num_concepts);
-
-struct ConceptEdit {
-  int feature = 0;
-  double value = 0;
-};
 
 struct Intervention {
   std::vector<double> edited_row;

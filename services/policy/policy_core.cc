@@ -253,8 +253,10 @@ absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRe
   const auto& p = model->policy;
   ASSIGN_OR_RETURN(tree::Diagnosis dg, tree::Diagnose(p.tree(), input, expected, p.history(),
                                                       static_cast<int>(p.concept_names().size())));
+  // The edits as the operator sends them (ctree intervene --set).
+  const int num_concepts = static_cast<int>(p.concept_names().size());
   std::vector<double> edited = input;
-  edited[dg.feature] = dg.suggested_value;
+  for (const tree::ConceptEdit& e : dg.edits) edited[e.feature] = e.value;
   const pipeline::PolicyDecision after = p.DecideOnInput(edited);
   v1::DiagnoseResponse out;
   out.set_decision_id(d.decision_id());
@@ -271,6 +273,16 @@ absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRe
   out.set_target_leaf(dg.target_leaf);
   out.set_suggested_value(dg.suggested_value);
   out.set_skill_after_edit(after.skill);
+  if (std::isfinite(dg.lower)) out.set_lower_bound(dg.lower);
+  if (std::isfinite(dg.upper)) out.set_upper_bound(dg.upper);
+  for (const tree::ConceptEdit& e : dg.edits) {
+    const tree::ConceptRef ref = tree::ResolveFeature(e.feature, num_concepts, p.history());
+    v1::ConceptEdit* edit = out.add_edits();
+    edit->set_concept_name(p.concept_names()[ref.concept_index]);
+    edit->set_copy(ref.is_history ? v1::CONCEPT_COPY_HISTORY : v1::CONCEPT_COPY_CURRENT);
+    edit->set_value(e.value);
+  }
+  out.set_single_edit(dg.single_edit);
   return out;
 }
 

@@ -50,6 +50,10 @@ for s in "open(fridge)" "close(fridge)" "move(mango, fridge)"; do [ "$s" != "$pr
 "$CTREE" tree diagnose --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 0 --expected "$other" --json > "$work/d.json"
 check "diagnose finds where a wrong prediction diverges (exit 0, JSON)" "[ $? -eq 0 ] && \"$PY\" -c \"
 import json,sys; d=json.load(open('$work/d.json')); sys.exit(0 if d['divergent_node'] >= 0 else 1)\""
+check "diagnose's edits reach the expected skill, the divergent concept first" "\"$PY\" -c \"
+import json,sys; d=json.load(open('$work/d.json')); e=d['edits']
+ok = d['after_edit']['skill'] == '$other' and e and e[0]['feature'] == d['feature'] and d['single_edit'] == (len(e) == 1)
+sys.exit(0 if ok else 1)\""
 "$CTREE" tree diagnose --model "$work/m0.pb" --data "$CASES/case_0_test.csv" --row 0 --expected "$pred0" > "$work/d2.txt" 2>&1
 check "diagnose refuses when the tree already predicts the skill" "[ $? -ne 0 ] && grep -q 'already predicts' '$work/d2.txt'"
 

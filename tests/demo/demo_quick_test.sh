@@ -68,6 +68,18 @@ if True:
     print(f"decision paths: {len(values)} concept values, mean |c - 0.5| = {margin:.3f}")
     if min_cr > 0:
         assert margin >= 0.3, f"concept values on the decision paths sit near 0.5 (mean |c - 0.5| = {margin:.3f})"
+# The diagnosed wrong decision: its suggested edit, applied as an intervention, gives the
+# expected skill (issue 14: an edit that really fixes the decision).
+diag = open(os.path.join(r, "heat-bread.diagnosis.txt")).read()
+if "no wrong decision" not in diag:
+    expected = re.search(r"expected (\S.*)$", diag.splitlines()[0]).group(1)
+    assert "the correct path allows" in diag and "suggested: ctree intervene" in diag, diag
+    after = re.search(r"skill after that edit: (.*)", diag).group(1).strip()
+    assert after == expected, (after, expected, diag)
+    iv = open(os.path.join(r, "heat-bread.intervention.txt")).read()
+    new = re.search(r"new skill (.*)", iv).group(1).strip()
+    assert new == expected, (new, expected, iv)
+    print(f"diagnosis: the suggested edit turns the decision into {expected}")
 train = open(os.path.join(r, "heat-bread.training.txt")).read()
 assert "registered" in train, train[-500:]
 summary = open(os.path.join(r, "audit_summary.txt")).read()

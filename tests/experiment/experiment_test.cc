@@ -364,14 +364,21 @@ TEST_F(ExperimentData, LinearHeadsAndInterventions) {
     for (const auto& st : ep.steps) wrong += run->model.classes[run->paths[st.row].predicted_class] != st.expected;
   EXPECT_EQ(iv->errors, wrong);
   EXPECT_EQ(static_cast<int>(iv->cases.size()), wrong);
-  EXPECT_LE(iv->fixed, iv->diagnosed);
+  // Every diagnosed wrong decision is fixed by its suggested edits (issue 14: by construction).
+  EXPECT_EQ(iv->fixed, iv->diagnosed);
   EXPECT_LE(iv->diagnosed, iv->errors);
+  EXPECT_LE(iv->single_edit, iv->diagnosed);
+  int single = 0;
   for (const auto& cs : iv->cases) {
     if (!cs.diagnosed) continue;
     EXPECT_FALSE(cs.path_before.empty());
-    EXPECT_EQ(cs.fixed, cs.after == cs.expected);
-    EXPECT_TRUE(cs.suggested == 0.0 || cs.suggested == 1.0) << cs.suggested;
+    EXPECT_TRUE(cs.fixed) << cs.expected << " → " << cs.after;
+    EXPECT_EQ(cs.after, cs.expected);
+    EXPECT_GE(cs.edits, 1);
+    single += cs.edits == 1;
+    EXPECT_EQ(cs.truth_agrees, (cs.suggested > 0.5) == (cs.truth == 1));
   }
+  EXPECT_EQ(single, iv->single_edit);
 }
 
 TEST(Paper, NumbersAsPrinted) {

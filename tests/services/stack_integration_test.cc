@@ -293,6 +293,25 @@ TEST_F(StackIntegration, WholePath) {
     EXPECT_FALSE(dg.concept_name().empty());
     EXPECT_GE(dg.shared_prefix(), 1);
     EXPECT_NE(dg.taken(), dg.required());
+    // The suggested edits reach the expected skill; sent back as the operator's intervention,
+    // they give it too (issue 14: an edit that really fixes the decision).
+    EXPECT_EQ(dg.skill_after_edit(), other);
+    ASSERT_GE(dg.edits_size(), 1);
+    EXPECT_EQ(dg.edits(0).concept_name(), dg.concept_name());
+    EXPECT_EQ(dg.edits(0).value(), dg.suggested_value());
+    EXPECT_EQ(dg.single_edit(), dg.edits_size() == 1);
+    EXPECT_GT(dg.suggested_value(), dg.has_lower_bound() ? dg.lower_bound() : -1e300);
+    EXPECT_LE(dg.suggested_value(), dg.has_upper_bound() ? dg.upper_bound() : 1e300);
+    v1::InterveneRequest ir;
+    ir.set_decision_id(d0.decision_id());
+    *ir.mutable_edits() = dg.edits();
+    ir.set_operator_id("stack-test");
+    v1::InterveneResponse iv;
+    grpc::ClientContext c2;
+    SetDeadline(&c2, 10000);
+    const grpc::Status is = policy->Intervene(&c2, ir, &iv);
+    ASSERT_TRUE(is.ok()) << is.error_message();
+    EXPECT_EQ(iv.intervention().new_skill(), other);
   }
 
   // 8. A second job on the same frames reuses the feature cache; the task's skill library now

@@ -460,15 +460,21 @@ absl::Status Diagnose(Args& a) {
   req.set_decision_id(id);
   auto stub = v1::PolicyService::NewStub(MakeChannel(addr.policy));
   ASSIGN_OR_RETURN(v1::DiagnoseResponse d, Call("policy.Diagnose", dl, *stub, &v1::PolicyService::StubInterface::Diagnose, req));
+  std::string sets;
+  for (const v1::ConceptEdit& e : d.edits())
+    absl::StrAppend(&sets, " --set ", e.copy() == v1::CONCEPT_COPY_HISTORY ? "prev_" : "", e.concept_name(), "=",
+                    absl::StrFormat("%.9g", e.value()));
+  const std::string lower = d.has_lower_bound() ? absl::StrFormat("%.4f", d.lower_bound()) : "-inf";
+  const std::string upper = d.has_upper_bound() ? absl::StrFormat("%.4f", d.upper_bound()) : "+inf";
   std::printf("predicted %s, expected %s\n  divergent node %d (shared prefix %d, nearest correct leaf %d)\n"
-              "  concept %s (%s) = %.4f, threshold %.4f: went %s, needs %s\n  suggested: ctree intervene %s --set %s%s=%g\n"
-              "  skill after that edit: %s\n",
+              "  concept %s (%s) = %.4f, threshold %.4f: went %s, needs %s; the correct path allows (%s, %s]\n"
+              "%s  suggested: ctree intervene %s%s\n  skill after that edit: %s\n",
               d.predicted_skill().c_str(), d.expected_skill().c_str(), d.divergent_node(), d.shared_prefix(),
               d.target_leaf(), d.concept_name().c_str(), d.copy() == v1::CONCEPT_COPY_HISTORY ? "history c_{t-1}" : "current c_t",
               d.value(), d.threshold(), d.taken() == v1::BRANCH_LEFT ? "false" : "true",
-              d.required() == v1::BRANCH_LEFT ? "false" : "true", d.decision_id().c_str(),
-              d.copy() == v1::CONCEPT_COPY_HISTORY ? "prev_" : "", d.concept_name().c_str(), d.suggested_value(),
-              d.skill_after_edit().c_str());
+              d.required() == v1::BRANCH_LEFT ? "false" : "true", lower.c_str(), upper.c_str(),
+              d.single_edit() ? "" : "  no single-concept edit reaches that path: the other concepts it needs are edited too\n",
+              d.decision_id().c_str(), sets.c_str(), d.skill_after_edit().c_str());
   return absl::OkStatus();
 }
 

@@ -3,6 +3,8 @@
 #include <ctime>
 #include <iostream>
 
+#include <cmath>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/model/model_file.h"
@@ -214,7 +216,10 @@ absl::Status Diagnose(Args& a) {
     return absl::InvalidArgumentError("give --expected SKILL (the data has no label column to take it from)");
   const int num_concepts = m.file.concept_set().names_size();
   ASSIGN_OR_RETURN(tree::Diagnosis d, tree::Diagnose(m.tree, row, expected, m.file.history(), num_concepts));
-  ASSIGN_OR_RETURN(tree::Intervention iv, tree::Intervene(m.tree, row, {{d.feature, d.suggested_value}}));
+  ASSIGN_OR_RETURN(tree::Intervention iv, tree::Intervene(m.tree, row, d.edits));
+  std::string sets;
+  for (const tree::ConceptEdit& e : d.edits)
+    absl::StrAppend(&sets, " --set ", m.tree.feature_names[e.feature], "=", absl::StrFormat("%.9g", e.value));
   const std::string concept_name = num_concepts > 0 && d.concept_ref.concept_index < num_concepts
                                        ? m.file.concept_set().names(d.concept_ref.concept_index)
                                        : d.feature_name;
@@ -232,6 +237,12 @@ absl::Status Diagnose(Args& a) {
     j["value"] = d.value;
     j["required_branch"] = d.required == Branch::kLeft ? "left" : "right";
     j["suggested_value"] = d.suggested_value;
+    j["lower_bound"] = std::isfinite(d.lower) ? nlohmann::ordered_json(d.lower) : nlohmann::ordered_json(nullptr);
+    j["upper_bound"] = std::isfinite(d.upper) ? nlohmann::ordered_json(d.upper) : nlohmann::ordered_json(nullptr);
+    nlohmann::ordered_json edits = nlohmann::ordered_json::array();
+    for (const tree::ConceptEdit& e : d.edits) edits.push_back({{"feature", m.tree.feature_names[e.feature]}, {"value", e.value}});
+    j["edits"] = edits;
+    j["single_edit"] = d.single_edit;
     j["after_edit"] = PathJson(m.tree, iv.after);
     std::cout << j.dump(2) << "\n";
     return absl::OkStatus();
@@ -240,11 +251,14 @@ absl::Status Diagnose(Args& a) {
             << FormatPath(m.tree, d.error_path)
             << absl::StrFormat(
                    "divergent node %d (shared prefix %d nodes, nearest '%s' leaf %d):\n"
-                   "  concept %s (%s copy) = %.4f, threshold %.4f: the path went %s, the correct path needs %s\n"
-                   "  suggested edit: --set %s=%g\n",
+                   "  concept %s (%s copy) = %.4f, threshold %.4f: the path went %s, the correct path needs %s "
+                   "and allows (%g, %g]\n%s"
+                   "  suggested edit:%s\n",
                    d.divergent_node, d.shared_prefix, expected, d.target_leaf, concept_name,
                    d.concept_ref.is_history ? "history c_{t-1}" : "current c_t", d.value, d.threshold,
-                   BranchWord(d.taken), BranchWord(d.required), d.feature_name, d.suggested_value)
+                   BranchWord(d.taken), BranchWord(d.required), d.lower, d.upper,
+                   d.single_edit ? "" : "  no single-concept edit reaches that path: the other concepts it needs are edited too\n",
+                   sets)
             << "after the edit: " << m.tree.classes[iv.after.predicted_class] << "\n"
             << FormatPath(m.tree, iv.after);
   return absl::OkStatus();
