@@ -1,4 +1,4 @@
-# One robot cell on one machine: the six services plus the simulated Panda controller.
+# One robot cell on one machine: the seven services plus the simulated Panda controller.
 #   docker build -f docker/Dockerfile -t concepttree:dev .
 #   docker compose -f deploy/docker-compose.yml up -d
 #   docker compose -f deploy/docker-compose.yml run --rm ctree stack status --store store:50054
@@ -47,6 +47,11 @@ services:
                  "--estop_state", "/data/gateway_estop.json"]
     ports: ["127.0.0.1:50056:50056"]
     depends_on: [store, policy, ingest]
+  labeler:
+    <<: *service
+    entrypoint: ["labeler_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50057", "--store", "store:50054"]
+    ports: ["127.0.0.1:50057:50057"]
+    depends_on: [store]
   sim-controller:
     <<: *service
     entrypoint: ["sim_controller", "--tls_dir", "/certs", "--gateway", "gateway:50056", "--ingest", "ingest:50051",

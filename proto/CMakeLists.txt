@@ -9,7 +9,8 @@ protobuf_generate(TARGET ct_model_proto LANGUAGE cpp
 set(CT_RPC_PROTOS
   concepttree/v1/common.proto concepttree/v1/records.proto concepttree/v1/store.proto concepttree/v1/ingest.proto
   concepttree/v1/concept.proto concepttree/v1/policy.proto concepttree/v1/trainer.proto
-  concepttree/v1/config.proto concepttree/v1/gateway.proto grpc/health/v1/health.proto)
+  concepttree/v1/config.proto concepttree/v1/gateway.proto concepttree/v1/labeler.proto
+  grpc/health/v1/health.proto)
 add_library(ct_proto ${CT_RPC_PROTOS})
 target_link_libraries(ct_proto PUBLIC ct_model_proto protobuf::libprotobuf)
 protobuf_generate(TARGET ct_proto LANGUAGE cpp

@@ -4,7 +4,7 @@
 #   training episodes through the camera path (simulated VLM labels) -> train over RPC (progress bar)
 #   -> activate -> evaluation episodes closed-loop through the gateway (the paper's
 #   protocol) -> completion-rate table -> report folder (rendered tree, every step's
-#   decision path, one diagnosed-and-intervened wrong decision, audit summary).
+#   decision path, one diagnosed-and-intervened wrong decision and its counterfactual, audit summary).
 #
 #   scripts/demo.sh [--task heat-bread | --all] [--quick] [--out out/demo]
 #                   [--encoder-onnx MODEL.onnx [--onnx-pooling pyramid|global|flatten] [--onnx-input-size N]]
@@ -82,12 +82,14 @@ A=(--data "$data")
 printf '%-14s %-8s %-10s %-10s %s\n' task history cr_mean cr_std episodes > "$out/report/completion_rates.txt"
 for task in "${tasks[@]}"; do
   echo "== $task: recording $train_eps training episodes through the camera path"
-  echo "   (simulated Panda in the train variation -> camera stream -> ingest -> store; the simulated VLM"
-  echo "    labels each window's first frame and the label is copied to the window, paper App. A.2)"
+  echo "   (simulated Panda in the train variation -> camera stream -> ingest -> store; then the labeler"
+  echo "    asks the simulated VLM's OpenAI-compatible endpoint about each window's first frame and the"
+  echo "    answer is copied to the window, paper App. A.2 — the path a lab's own VLM takes)"
   $ctree store init-task "${A[@]}" --task "$task"
   rec="panda-rec-$task"
   "$build"/bin/sim_controller --gateway "127.0.0.1:$((base + 5))" --ingest "127.0.0.1:$base" \
-    --store "127.0.0.1:$((base + 3))" --robot "$rec" --task "$task" --split train --seed 0 --fps 100 --idle_fps 0 \
+    --store "127.0.0.1:$((base + 3))" --vlm_listen "127.0.0.1:$((base + 7))" \
+    --robot "$rec" --task "$task" --split train --seed 0 --fps 100 --idle_fps 0 \
     > "$data/logs/sim_controller_$rec.log" 2>&1 &
   sim_pid=$!
   wait_robot "$rec"
@@ -96,10 +98,11 @@ for task in "${tasks[@]}"; do
       --episode-id "$task-train-$e" > "$out/report/$task-train-$e.txt"
     tail -1 "$out/report/$task-train-$e.txt"
   done
-  # The controller labels a window once its frames are stored; on SIGTERM it finishes the
-  # queued windows before it exits, so every training frame is labelled after this wait.
+  # Labels through the labeler service and HTTP, as a lab's come from its VLM (issue 11); the
+  # endpoint asks the labeler to retry while a window's frames are still on their way.
+  $ctree label "${A[@]}" --task "$task" --endpoint "http://127.0.0.1:$((base + 7))/v1" --model sim-vlm-v1 \
+    --annotator sim-vlm --rate 50 | tee "$out/report/$task.labelling.txt"
   kill "$sim_pid" 2>/dev/null; wait "$sim_pid" 2>/dev/null || true; sim_pid=""
-  echo "   labelled windows: $(grep -c '"event":"window_labeled"' "$data/logs/sim_controller_$rec.log" || true)"
 
   enc=()
   if [[ -n $onnx ]]; then
@@ -146,6 +149,10 @@ PY
     # Every edit of the suggestion (one, or more when no single concept reaches the correct path).
     read -r -a edits <<< "$(grep -m1 'suggested: ctree intervene' "$out/report/$task.diagnosis.txt" | grep -o -- '--set [^ ]*' | tr '\n' ' ')"
     $ctree intervene "${A[@]}" "$wrong" "${edits[@]}" --operator demo | tee "$out/report/$task.intervention.txt"
+    # What the concept layer would have had to read for the expert's skill (fewest concepts),
+    # kept with the decision.
+    expected=$(head -1 "$out/report/$task.diagnosis.txt" | sed -n 's/.*expected //p')
+    $ctree counterfactual "${A[@]}" "$wrong" --skill "$expected" --keep | tee "$out/report/$task.counterfactual.txt"
   else
     echo "no wrong decision in the evaluation episodes of $task" | tee "$out/report/$task.diagnosis.txt"
   fi

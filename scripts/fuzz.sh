@@ -15,7 +15,7 @@ seconds=${1:-60}
 shift || true
 [[ "$seconds" =~ ^[0-9]+$ && "$seconds" -gt 0 ]] || { echo "fuzz.sh: SECONDS must be a positive integer, got '$seconds'" >&2; exit 2; }
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_image fuzz_model_file fuzz_csv fuzz_episode_json fuzz_ingest_frames fuzz_gateway_requests fuzz_policy_requests fuzz_store_requests)
+[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_image fuzz_model_file fuzz_csv fuzz_vlm_reply fuzz_episode_json fuzz_ingest_frames fuzz_gateway_requests fuzz_policy_requests fuzz_store_requests)
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ is not installed (apt-get install clang)" >&2; exit 1; }
 
 build=${CT_FUZZ_BUILD_DIR:-build-fuzz}

@@ -10,7 +10,7 @@
 # localhost, 127.0.0.1, ::1, its own name and each --host as subject alternative names, so one
 # file serves a service behind compose's or Kubernetes' service names.
 #
-# Default identities: the six services, the simulated VLM labeler (service), "operator",
+# Default identities: the seven services (the labeler's also for the simulated VLM), "operator",
 # "viewer" and the simulated robot "panda-1" (controller). An existing CA in DIR is reused, so
 # running the script again adds identities signed by the same CA.
 #

@@ -15,6 +15,8 @@ PACKAGES=(
   libgrpc++-dev protobuf-compiler-grpc libsqlite3-dev sqlite3
   # development certificates for mutual TLS (scripts/make_certs.sh; auth tests)
   openssl
+  # HTTP(S) client and server for the OpenAI-compatible VLM endpoints (labeler, simulated VLM)
+  libcpp-httplib-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   # independent references used by the tests (run with /usr/bin/python3)

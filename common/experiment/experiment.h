@@ -204,6 +204,9 @@ struct InterventionResult {
   auto Key() const { return std::tie(task, history); }
   int errors = 0, diagnosed = 0, fixed = 0, truth_agrees = 0;  // summed over seeds
   int single_edit = 0;  // diagnosed cases that one concept's edit fixes (summed over seeds)
+  // Counterfactuals to the expert skill (the fewest concept edits, exact): how many wrong
+  // decisions have one, and their edits summed (summed over seeds).
+  int counterfactuals = 0, counterfactual_edits = 0;
   PerSeed fix_rate{};                                            // per seed (NaN-free: seeds with errors)
   std::vector<std::pair<int, InterventionCase>> cases{};         // (seed, case), all of them
 };

@@ -10,6 +10,7 @@
 #include "absl/strings/str_format.h"
 #include "common/concept/held_out.h"
 #include "common/concept/trainer.h"
+#include "common/tree/counterfactual.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/history.h"
 #include "common/util/status_macros.h"
@@ -378,6 +379,20 @@ std::string FormatPathStep(const tree::PathStep& s) {
                          s.threshold, s.value);
 }
 
+namespace {
+
+// The fewest concept edits that make the tree choose `skill` (tree/counterfactual.h); -1 when
+// no leaf predicts it.
+absl::StatusOr<int> CounterfactualEdits(const tree::TreeModel& model, std::span<const double> row,
+                                        const std::string& skill) {
+  absl::StatusOr<tree::Counterfactual> cf = tree::FindCounterfactual(model, row, skill);
+  if (absl::IsNotFound(cf.status())) return -1;
+  RETURN_IF_ERROR(cf.status());
+  return static_cast<int>(cf->edits.size());
+}
+
+}  // namespace
+
 absl::StatusOr<InterventionSummary> StudyInterventions(const TaskData& data, const TreeRun& run) {
   InterventionSummary s;
   const int m = data.num_concepts();
@@ -394,6 +409,11 @@ absl::StatusOr<InterventionSummary> StudyInterventions(const TaskData& data, con
       c.step = static_cast<int>(k);
       c.expected = st.expected;
       c.predicted = predicted;
+      ASSIGN_OR_RETURN(c.counterfactual_edits, CounterfactualEdits(run.model, run.inputs[st.row], st.expected));
+      if (c.counterfactual_edits >= 0) {
+        ++s.counterfactuals;
+        s.counterfactual_edits += c.counterfactual_edits;
+      }
       absl::StatusOr<tree::Diagnosis> d = tree::Diagnose(run.model, run.inputs[st.row], st.expected, run.history, m);
       if (!d.ok()) {
         if (d.status().code() != absl::StatusCode::kNotFound) return d.status();

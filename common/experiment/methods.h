@@ -211,6 +211,7 @@ struct InterventionCase {
   bool is_history = false;    // the c_{t-1} copy
   double value = 0, threshold = 0, suggested = 0;
   int edits = 0;              // concepts edited to reach the target leaf (1: the divergent one alone)
+  int counterfactual_edits = -1;  // fewest concept edits to the expert skill (-1: no leaf has it)
   std::string after;          // prediction after the edits
   bool fixed = false;
   int truth = -1;             // ground truth of that concept at that frame (0/1)
@@ -229,6 +230,7 @@ struct InterventionSummary {
   int fixed = 0;
   int truth_agrees = 0;
   int single_edit = 0;
+  int counterfactuals = 0, counterfactual_edits = 0;  // wrong decisions with one; their edits summed
   std::vector<InterventionCase> cases;
 };
 

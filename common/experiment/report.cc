@@ -343,20 +343,27 @@ void InterventionsSection(const ExperimentResults& r, std::string* out) {
       "needs on its other side is edited too; then the tree is re-run. \"One concept suffices\": the divergent "
       "concept's edit alone reaches the leaf. \"Fixed\": the edited input reaches the expected skill (all diagnosed "
       "cases, by construction). \"Agrees with truth\": the suggested value, read at 0.5, is the simulator's ground "
-      "truth of that concept at that frame (the concept layer had misread it).");
+      "truth of that concept at that frame (the concept layer had misread it). \"Counterfactual edits\": the fewest "
+      "concepts that would have to read otherwise for the tree to choose the expert skill (exact over the tree's "
+      "leaves, any leaf of that skill), mean over the wrong decisions that have one.");
   add("");
-  add("| Task | H | errors | diagnosed | one concept suffices | fixed by the suggested edits | edit agrees with truth |");
-  add("|---|---|---|---|---|---|---|");
+  add("| Task | H | errors | diagnosed | one concept suffices | fixed by the suggested edits | edit agrees with truth | "
+      "counterfactual edits |");
+  add("|---|---|---|---|---|---|---|---|");
   int te = 0, tf = 0, ta = 0;
   for (const auto& x : r.interventions) {
     add(absl::StrCat("| ", TaskName(r, x.task), " | ", x.history ? "yes" : "no", " | ", x.errors, " | ", x.diagnosed,
                      " | ", Frac(x.single_edit, x.diagnosed), " | ", Frac(x.fixed, x.errors), " | ",
-                     Frac(x.truth_agrees, x.diagnosed), " |"));
+                     Frac(x.truth_agrees, x.diagnosed), " | ",
+                     x.counterfactuals > 0
+                         ? absl::StrFormat("%.2f", static_cast<double>(x.counterfactual_edits) / x.counterfactuals)
+                         : std::string("—"),
+                     " |"));
     te += x.errors;
     tf += x.fixed;
     ta += x.truth_agrees;
   }
-  add(absl::StrCat("| all | | ", te, " | | | ", Frac(tf, te), " | |"));
+  add(absl::StrCat("| all | | ", te, " | | | ", Frac(tf, te), " | | |"));
   add("");
   // A case study like the paper's Fig. "Decision-path diagnosis": prefer Heat-Bread with history.
   const InterventionCase* pick = nullptr;

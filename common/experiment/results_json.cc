@@ -213,6 +213,10 @@ json InterventionsJson(const ExperimentResults& r) {
                    {"fixed", x.fixed},
                    {"edit_agrees_with_truth", x.truth_agrees},
                    {"single_edit", x.single_edit},
+                   {"counterfactuals", x.counterfactuals},
+                   {"mean_counterfactual_edits", x.counterfactuals > 0 ? json(static_cast<double>(x.counterfactual_edits) /
+                                                                              x.counterfactuals)
+                                                                       : json(nullptr)},
                    {"fix_rate", x.errors > 0 ? json(static_cast<double>(x.fixed) / x.errors) : json(nullptr)},
                    {"fix_rate_over_seeds", MSJson(x.fix_rate)}});
     te += x.errors;
@@ -234,6 +238,7 @@ json InterventionsJson(const ExperimentResults& r) {
                        {"threshold", c.threshold},
                        {"suggested", c.suggested},
                        {"edits", c.edits},
+                       {"counterfactual_edits", c.counterfactual_edits},
                        {"after", c.after},
                        {"fixed", c.fixed},
                        {"truth", c.truth},

@@ -60,6 +60,7 @@ void FileSeed(const ExperimentResults& part, int s, ExperimentResults* res) {
     InterventionResult& r = FindOrAdd(res->interventions, InterventionResult{.task = x.task, .history = x.history});
     r.errors += x.errors, r.diagnosed += x.diagnosed, r.fixed += x.fixed, r.truth_agrees += x.truth_agrees;
     r.single_edit += x.single_edit;
+    r.counterfactuals += x.counterfactuals, r.counterfactual_edits += x.counterfactual_edits;
     r.fix_rate.insert(r.fix_rate.end(), x.fix_rate.begin(), x.fix_rate.end());
     r.cases.insert(r.cases.end(), x.cases.begin(), x.cases.end());
   }

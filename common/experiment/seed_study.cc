@@ -257,6 +257,8 @@ absl::Status SeedStudy::MainTrees(const ConceptOutputs& main) {
     ivr.fixed += iv.fixed;
     ivr.truth_agrees += iv.truth_agrees;
     ivr.single_edit += iv.single_edit;
+    ivr.counterfactuals += iv.counterfactuals;
+    ivr.counterfactual_edits += iv.counterfactual_edits;
     if (iv.errors > 0) ivr.fix_rate.push_back(static_cast<double>(iv.fixed) / iv.errors);
     for (auto& c : iv.cases) ivr.cases.emplace_back(s_, std::move(c));
 

@@ -13,6 +13,7 @@ add_library(ct_store
   episode_import.cc
   episodes.cc
   frame_files.cc
+  label_answers.cc
   labels_features.cc
   models.cc
   schema.cc

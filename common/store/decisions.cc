@@ -168,6 +168,22 @@ absl::Status ReadInterventionEdits(Database& db, v1::Intervention* iv) {
   return absl::OkStatus();
 }
 
+absl::Status ValidateCounterfactual(const v1::Counterfactual& in) {
+  if (in.decision_id().empty()) return absl::InvalidArgumentError("counterfactual.decision_id is empty");
+  if (in.skill().empty()) return absl::InvalidArgumentError("counterfactual.skill is empty");
+  for (int i = 0; i < in.edits_size(); ++i) {
+    const v1::ConceptEdit& e = in.edits(i);
+    if (e.concept_name().empty())
+      return absl::InvalidArgumentError(absl::StrCat("counterfactual.edits[", i, "].concept_name is empty"));
+    if (!std::isfinite(e.value()) || (e.has_before() && !std::isfinite(e.before())))
+      return absl::InvalidArgumentError(absl::StrCat("counterfactual.edits[", i, "]: a value is not finite"));
+  }
+  if (!std::isfinite(in.total_change()) || in.total_change() < 0)
+    return absl::InvalidArgumentError("counterfactual.total_change must be a finite number >= 0");
+  if (std::string e = ValidatePathSteps(in.path(), "counterfactual.path"); !e.empty()) return absl::InvalidArgumentError(e);
+  return absl::OkStatus();
+}
+
 // NOT_FOUND for an unknown decision (the List* reads).
 absl::Status FindDecision(Database& db, const std::string& decision_id) {
   ASSIGN_OR_RETURN(bool exists, Exists(db, "SELECT 1 FROM decisions WHERE decision_id = ?", decision_id));
@@ -269,6 +285,51 @@ absl::StatusOr<std::vector<v1::Intervention>> Store::ListInterventions(const std
     }
   }
   for (v1::Intervention& iv : out) RETURN_IF_ERROR(ReadInterventionEdits(*db_, &iv));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// Counterfactuals: the record is stored whole (it is read back whole, by decision).
+
+absl::StatusOr<v1::Counterfactual> Store::PutCounterfactual(const v1::Counterfactual& in) {
+  RETURN_IF_ERROR(ValidateCounterfactual(in));
+  absl::MutexLock lock(&mu_);
+  v1::Counterfactual cf = in;
+  if (cf.counterfactual_id().empty()) cf.set_counterfactual_id(NewUuid());
+  if (!cf.has_time()) SetTime(NowNs(), cf.mutable_time());
+  for (v1::ConceptEdit& e : *cf.mutable_edits())
+    if (e.copy() == v1::CONCEPT_COPY_UNSPECIFIED) e.set_copy(v1::CONCEPT_COPY_CURRENT);
+  Transaction txn(db_.get());
+  RETURN_IF_ERROR(txn.Begin());
+  RETURN_IF_ERROR(RequireDecision(cf.decision_id(), "counterfactual.decision_id"));
+  ASSIGN_OR_RETURN(bool dup, Exists(*db_, "SELECT 1 FROM counterfactuals WHERE counterfactual_id = ?",
+                                    cf.counterfactual_id()));
+  if (dup) return absl::AlreadyExistsError(absl::StrCat("counterfactual ", Q(cf.counterfactual_id()), " already exists"));
+  ASSIGN_OR_RETURN(Statement q, db_->Prepare("INSERT INTO counterfactuals (counterfactual_id, decision_id, skill, "
+                                             "record, time_ns) VALUES (?, ?, ?, ?, ?)"));
+  q.BindText(1, cf.counterfactual_id());
+  q.BindText(2, cf.decision_id());
+  q.BindText(3, cf.skill());
+  q.BindBlob(4, cf.SerializeAsString());
+  q.BindInt64(5, ToNs(cf.time()));
+  RETURN_IF_ERROR(q.Run());
+  RETURN_IF_ERROR(txn.Commit());
+  return cf;
+}
+
+absl::StatusOr<std::vector<v1::Counterfactual>> Store::ListCounterfactuals(const std::string& decision_id) {
+  if (decision_id.empty()) return absl::InvalidArgumentError("decision_id is empty");
+  absl::MutexLock lock(&mu_);
+  RETURN_IF_ERROR(FindDecision(*db_, decision_id));
+  ASSIGN_OR_RETURN(Statement q, db_->Prepare("SELECT counterfactual_id, record FROM counterfactuals "
+                                             "WHERE decision_id = ? ORDER BY time_ns, rowid"));
+  q.BindText(1, decision_id);
+  std::vector<v1::Counterfactual> out;
+  while (true) {
+    ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    RETURN_IF_ERROR(ParseBlob(q.ColumnBlob(1), &out.emplace_back(), absl::StrCat("counterfactual ", Q(q.ColumnText(0)))));
+  }
   return out;
 }
 

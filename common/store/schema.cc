@@ -275,6 +275,41 @@ CREATE TABLE episode_reports (
 );
 )sql";
 
+constexpr char kSchemaV4[] = R"sql(
+CREATE TABLE counterfactuals (
+  counterfactual_id  TEXT PRIMARY KEY NOT NULL CHECK (counterfactual_id <> ''),
+  decision_id        TEXT NOT NULL REFERENCES decisions (decision_id),
+  skill              TEXT NOT NULL CHECK (skill <> ''),
+  record             BLOB NOT NULL,     -- serialized Counterfactual
+  time_ns            INTEGER NOT NULL
+);
+CREATE INDEX counterfactuals_by_decision ON counterfactuals (decision_id, time_ns);
+)sql";
+
+constexpr char kSchemaV5[] = R"sql(
+CREATE TABLE label_answers (
+  answer_id            TEXT PRIMARY KEY NOT NULL CHECK (answer_id <> ''),
+  episode_id           TEXT NOT NULL REFERENCES episodes (episode_id),
+  step                 INTEGER NOT NULL CHECK (step >= 0),
+  frame_id             INTEGER NOT NULL REFERENCES frames (frame_id),
+  annotator            TEXT NOT NULL CHECK (annotator <> ''),
+  task                 TEXT NOT NULL,
+  image_sha256         TEXT NOT NULL CHECK (length(image_sha256) = 64),
+  concept_set_version  INTEGER NOT NULL CHECK (concept_set_version >= 1),
+  model                TEXT NOT NULL CHECK (model <> ''),
+  prompt_version       TEXT NOT NULL CHECK (prompt_version <> ''),
+  ok                   INTEGER NOT NULL CHECK (ok IN (0, 1)),
+  record               BLOB NOT NULL,     -- serialized LabelAnswer
+  time_ns              INTEGER NOT NULL
+);
+-- One valid answer per window and annotator (per concept-set version): "no window asked twice".
+CREATE UNIQUE INDEX label_answers_one_per_window ON label_answers (episode_id, step, annotator, concept_set_version)
+  WHERE ok = 1;
+CREATE INDEX label_answers_by_image ON label_answers (task, image_sha256, concept_set_version, model, prompt_version)
+  WHERE ok = 1;
+CREATE INDEX label_answers_by_episode ON label_answers (episode_id, annotator, time_ns);
+)sql";
+
 constexpr char kCreateVersionTable[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_version (
   version      INTEGER PRIMARY KEY NOT NULL,
@@ -299,6 +334,8 @@ const std::vector<Migration>& StoreMigrations() {
        kSchemaV1},
       {2, "skill commands and their outcomes", kSchemaV2},
       {3, "episode reports", kSchemaV3},
+      {4, "counterfactuals", kSchemaV4},
+      {5, "VLM label answers", kSchemaV5},
   };
   return *migrations;
 }

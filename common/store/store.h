@@ -40,6 +40,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -144,6 +145,16 @@ class Store {
   // Labels of the episode's frames, by frame then concept; empty annotator = all.
   absl::StatusOr<std::vector<v1::Label>> ListLabels(const std::string& episode_id, const std::string& annotator);
 
+  // --- VLM label answers (label_answers.cc): one per (episode, window, annotator, concept-set
+  // version) when valid, any number of failed ones. A valid answer writes the window's labels
+  // in the same transaction (its first frame labelled, the others copied); ALREADY_EXISTS when
+  // the window has a valid answer. FindLabelAnswer: the earliest valid answer with the cache
+  // key, nullopt when none. ListLabelAnswers: NOT_FOUND for an unknown episode.
+  absl::StatusOr<v1::LabelAnswer> PutLabelAnswer(const v1::LabelAnswer& answer);
+  absl::StatusOr<std::optional<v1::LabelAnswer>> FindLabelAnswer(const LabelAnswerKey& key);
+  absl::StatusOr<std::vector<v1::LabelAnswer>> ListLabelAnswers(const std::string& episode_id,
+                                                                const std::string& annotator);
+
   // --- Feature cache (labels_features.cc): frame × encoder id × encoder version → float32
   // vector. Storing an existing key replaces it; every vector of one encoder version has the
   // same dimension. All or nothing; returns the number stored.
@@ -181,6 +192,10 @@ class Store {
   absl::StatusOr<v1::Intervention> PutIntervention(const v1::Intervention& intervention);
   // Oldest first; NOT_FOUND for an unknown decision.
   absl::StatusOr<std::vector<v1::Intervention>> ListInterventions(const std::string& decision_id);
+  // Counterfactuals (decisions.cc): stored whole, linked to an existing decision
+  // (FAILED_PRECONDITION otherwise); listed oldest first (NOT_FOUND for an unknown decision).
+  absl::StatusOr<v1::Counterfactual> PutCounterfactual(const v1::Counterfactual& counterfactual);
+  absl::StatusOr<std::vector<v1::Counterfactual>> ListCounterfactuals(const std::string& decision_id);
   // Stores an operator override on an existing decision (UUID assigned when empty).
   absl::StatusOr<v1::Override> PutOverride(const v1::Override& override_in);
   // Oldest first; NOT_FOUND for an unknown decision.

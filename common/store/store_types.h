@@ -54,6 +54,16 @@ struct FeatureKey {
   bool operator==(const FeatureKey&) const = default;
 };
 
+// The cache key of a VLM label answer: the same image asked with the same concept set, model
+// and prompt gets the same answer.
+struct LabelAnswerKey {
+  std::string task{};
+  std::string image_sha256{};
+  int concept_set_version = 0;
+  std::string model{};
+  std::string prompt_version{};
+};
+
 // The cached feature vector of one frame.
 struct FrameFeatureVector {
   int64_t frame_id = 0;       // > 0

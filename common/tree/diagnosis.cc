@@ -4,74 +4,11 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
-#include <limits>
 
 #include "absl/strings/str_cat.h"
 
 namespace concepttree::tree {
 namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// lower < x <= upper, what the nodes of one root-to-leaf path allow a feature. The tree
-// compares float32(x) (tree_model.h), so Contains does too.
-struct Interval {
-  double lower = -kInf;
-  double upper = kInf;
-  bool Contains(double v) const {
-    const double f = static_cast<float>(v);
-    return f > lower && f <= upper;
-  }
-  bool Empty() const { return !(lower < upper); }
-};
-
-Interval PathInterval(const TreeModel& m, const std::vector<int>& nodes, int feature) {
-  Interval iv;
-  for (size_t i = 0; i + 1 < nodes.size(); ++i) {
-    const int n = nodes[i];
-    if (m.feature[n] != feature) continue;
-    if (nodes[i + 1] == m.children_left[n]) iv.upper = std::min(iv.upper, m.threshold[n]);
-    else iv.lower = std::max(iv.lower, m.threshold[n]);
-  }
-  return iv;
-}
-
-// A value inside `iv` for a concept now at `current` (outside it): the concept's "false" (0)
-// or "true" (1) where the interval holds one — the one towards the interval first — else the
-// middle of a bounded interval, else a step inside its one bound.
-double ValueInside(const Interval& iv, double current) {
-  const double towards = current > iv.upper ? 0.0 : 1.0;
-  for (double c : {towards, 1.0 - towards})
-    if (iv.Contains(c)) return c;
-  if (std::isfinite(iv.lower) && std::isfinite(iv.upper)) {
-    const double mid = iv.lower + (iv.upper - iv.lower) / 2;
-    if (iv.Contains(mid)) return mid;
-    // A float32-narrow interval: the largest float32 at or below `upper`.
-    float below = static_cast<float>(iv.upper);
-    if (below > iv.upper) below = std::nextafter(below, -std::numeric_limits<float>::infinity());
-    return below;
-  }
-  if (std::isfinite(iv.upper)) return iv.upper - std::max(std::abs(iv.upper) * 1e-3, 1e-3);
-  return iv.lower + std::max(std::abs(iv.lower) * 1e-3, 1e-3);
-}
-
-// The edits that put `row` on the path `nodes` (root .. leaf): one per feature tested on
-// it whose value lies outside its interval, in path order; false if the path is empty
-// (contradictory thresholds).
-bool EditsToReach(const TreeModel& m, std::span<const double> row, const std::vector<int>& nodes,
-                  std::vector<ConceptEdit>* edits) {
-  edits->clear();
-  std::vector<int> seen;
-  for (size_t i = 0; i + 1 < nodes.size(); ++i) {
-    const int f = m.feature[nodes[i]];
-    if (std::find(seen.begin(), seen.end(), f) != seen.end()) continue;
-    seen.push_back(f);
-    const Interval iv = PathInterval(m, nodes, f);
-    if (iv.Empty()) return false;
-    if (!iv.Contains(row[f])) edits->push_back({f, ValueInside(iv, row[f])});
-  }
-  return true;
-}
 
 int SharedPrefix(const std::vector<int>& a, const std::vector<int>& b) {
   int n = 0;
@@ -80,15 +17,6 @@ int SharedPrefix(const std::vector<int>& a, const std::vector<int>& b) {
 }
 
 }  // namespace
-
-std::vector<int> NodePath(const TreeModel& m, int node) {
-  std::vector<int> parent(m.num_nodes(), -1);
-  for (int n = 0; n < m.num_nodes(); ++n)
-    if (!m.is_leaf(n)) parent[m.children_left[n]] = parent[m.children_right[n]] = n;
-  std::vector<int> path;
-  for (int n = node; n >= 0; n = parent[n]) path.push_back(n);
-  return {path.rbegin(), path.rend()};
-}
 
 absl::StatusOr<Diagnosis> Diagnose(const TreeModel& m, std::span<const double> row, std::string_view expected,
                                    bool history, int num_concepts) {
@@ -115,7 +43,7 @@ absl::StatusOr<Diagnosis> Diagnose(const TreeModel& m, std::span<const double> r
     if (!m.is_leaf(n) || m.LeafClass(n) != expected_class) continue;
     std::vector<int> nodes = NodePath(m, n);
     std::vector<ConceptEdit> needed;
-    if (!EditsToReach(m, row, nodes, &needed)) continue;
+    if (!EditsToReach(m, row, nodes, EditRule::kConceptValue, &needed)) continue;
     const int lcp = SharedPrefix(nodes, err_nodes);
     if (lcp > best_lcp || (lcp == best_lcp && needed.size() < edits.size())) {
       best_lcp = lcp;

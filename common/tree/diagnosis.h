@@ -25,14 +25,10 @@
 
 #include "absl/status/statusor.h"
 #include "common/tree/history.h"
+#include "common/tree/path_region.h"
 #include "common/tree/tree_model.h"
 
 namespace concepttree::tree {
-
-struct ConceptEdit {
-  int feature = 0;
-  double value = 0;
-};
 
 struct Diagnosis {
   DecisionPath error_path;
@@ -72,8 +68,5 @@ absl::StatusOr<Intervention> Intervene(const TreeModel& model, std::span<const d
 
 // Parses "name=value" edits against the model's feature names.
 absl::StatusOr<std::vector<ConceptEdit>> ParseEdits(const TreeModel& model, const std::vector<std::string>& specs);
-
-// Root-to-node list of node ids.
-std::vector<int> NodePath(const TreeModel& model, int node);
 
 }  // namespace concepttree::tree

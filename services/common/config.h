@@ -3,7 +3,7 @@
 //   ASSIGN_OR_RETURN(v1::ServiceConfig cfg, LoadServiceConfig(absl::GetFlag(FLAGS_config)));
 //   ServerOptions opt = ServerOptionsFrom(cfg, "store", "127.0.0.1:50054");
 //
-// Default addresses: service_catalog.h (ports 50051-50056 on 127.0.0.1).
+// Default addresses: service_catalog.h (ports 50051-50057 on 127.0.0.1).
 #pragma once
 
 #include <string>

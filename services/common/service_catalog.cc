@@ -12,6 +12,7 @@ const std::vector<ServiceEntry>& ServiceCatalog() {
        {"store", "concept", "policy"}},
       {"gateway", "gateway_service", kDefaultGateway, "concepttree.v1.GatewayService", "gateway",
        {"store", "policy", "ingest"}},
+      {"labeler", "labeler_service", kDefaultLabeler, "concepttree.v1.LabelerService", "labeler", {"store"}},
   };
   return catalog;
 }

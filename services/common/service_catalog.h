@@ -1,4 +1,4 @@
-// The six services in one table: name, binary, default address, gRPC service, and the
+// The seven services in one table: name, binary, default address, gRPC service, and the
 // services each one calls. Service mains, `ctree stack`, the tests' LocalStack and the
 // deploy files take ports and peer flags from here (the deploy YAML by hand; see
 // deploy/README.md), so a port or a peer is changed in one place.
@@ -22,6 +22,7 @@ inline constexpr char kDefaultPolicy[] = "127.0.0.1:50053";
 inline constexpr char kDefaultStore[] = "127.0.0.1:50054";
 inline constexpr char kDefaultTrainer[] = "127.0.0.1:50055";
 inline constexpr char kDefaultGateway[] = "127.0.0.1:50056";
+inline constexpr char kDefaultLabeler[] = "127.0.0.1:50057";
 
 struct ServiceEntry {
   std::string name;             // "policy": logs, health, the default certificate name

@@ -15,7 +15,7 @@
 #include "services/common/config.h"
 #include "services/common/security_flags.h"
 
-ABSL_FLAG(std::string, listen, "", "address to bind (default: the service's port on 127.0.0.1, 50051-50056)");
+ABSL_FLAG(std::string, listen, "", "address to bind (default: the service's port on 127.0.0.1, 50051-50057)");
 ABSL_FLAG(std::string, config, "", "text-proto concepttree.v1.ServiceConfig file (flags override it)");
 ABSL_FLAG(int, deadline_ms, 0, "deadline of outgoing calls (default: the config's, else 10000)");
 ABSL_FLAG(std::string, store, "", "store service address (default 127.0.0.1:50054)");

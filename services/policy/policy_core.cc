@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "common/tree/counterfactual.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/export.h"
 #include "common/util/status_macros.h"
@@ -244,6 +245,19 @@ absl::StatusOr<v1::Intervention> PolicyEngine::Intervene(const v1::InterveneRequ
   return iv;
 }
 
+// A tree edit as the operator sends it (`ctree intervene --set`): concept name and copy.
+v1::ConceptEdit PolicyEngine::EditProto(const pipeline::ConceptTreePolicy& p, const tree::ConceptEdit& e,
+                                        double before) {
+  const tree::ConceptRef ref =
+      tree::ResolveFeature(e.feature, static_cast<int>(p.concept_names().size()), p.history());
+  v1::ConceptEdit edit;
+  edit.set_concept_name(p.concept_names()[ref.concept_index]);
+  edit.set_copy(ref.is_history ? v1::CONCEPT_COPY_HISTORY : v1::CONCEPT_COPY_CURRENT);
+  edit.set_value(e.value);
+  edit.set_before(before);
+  return edit;
+}
+
 absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRequest& req) {
   ASSIGN_OR_RETURN(v1::Decision d, Explain(req.decision_id()));
   const std::string expected = req.expected_skill().empty() ? d.expected_skill() : req.expected_skill();
@@ -253,8 +267,6 @@ absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRe
   const auto& p = model->policy;
   ASSIGN_OR_RETURN(tree::Diagnosis dg, tree::Diagnose(p.tree(), input, expected, p.history(),
                                                       static_cast<int>(p.concept_names().size())));
-  // The edits as the operator sends them (ctree intervene --set).
-  const int num_concepts = static_cast<int>(p.concept_names().size());
   std::vector<double> edited = input;
   for (const tree::ConceptEdit& e : dg.edits) edited[e.feature] = e.value;
   const pipeline::PolicyDecision after = p.DecideOnInput(edited);
@@ -275,14 +287,37 @@ absl::StatusOr<v1::DiagnoseResponse> PolicyEngine::Diagnose(const v1::DiagnoseRe
   out.set_skill_after_edit(after.skill);
   if (std::isfinite(dg.lower)) out.set_lower_bound(dg.lower);
   if (std::isfinite(dg.upper)) out.set_upper_bound(dg.upper);
-  for (const tree::ConceptEdit& e : dg.edits) {
-    const tree::ConceptRef ref = tree::ResolveFeature(e.feature, num_concepts, p.history());
-    v1::ConceptEdit* edit = out.add_edits();
-    edit->set_concept_name(p.concept_names()[ref.concept_index]);
-    edit->set_copy(ref.is_history ? v1::CONCEPT_COPY_HISTORY : v1::CONCEPT_COPY_CURRENT);
-    edit->set_value(e.value);
-  }
+  for (const tree::ConceptEdit& e : dg.edits) *out.add_edits() = EditProto(p, e, input[e.feature]);
   out.set_single_edit(dg.single_edit);
+  return out;
+}
+
+absl::StatusOr<v1::CounterfactualResponse> PolicyEngine::Counterfactual(const v1::CounterfactualRequest& req) {
+  if (req.skill().empty()) return absl::InvalidArgumentError("skill is required");
+  ASSIGN_OR_RETURN(v1::Decision d, Explain(req.decision_id()));
+  ASSIGN_OR_RETURN(auto model, Model("", d.model_version()));
+  ASSIGN_OR_RETURN(std::vector<double> input, DecisionInput(*model, d));
+  const auto& p = model->policy;
+  absl::StatusOr<tree::Counterfactual> cf = tree::FindCounterfactual(p.tree(), input, req.skill());
+  if (absl::IsInvalidArgument(cf.status()) && p.tree().ClassIndex(req.skill()) < 0)
+    return absl::InvalidArgumentError(absl::StrCat("skill '", req.skill(), "' is not in the skill library of model ",
+                                                   d.model_version()));
+  RETURN_IF_ERROR(cf.status());
+  std::vector<double> edited = input;
+  for (const tree::ConceptEdit& e : cf->edits) edited[e.feature] = e.value;
+  const pipeline::PolicyDecision after = p.DecideOnInput(edited);
+  if (after.skill != req.skill())  // the search is exact; a mismatch is a bug, not an answer
+    return absl::InternalError(absl::StrCat("counterfactual for ", d.decision_id(), " reaches ", after.skill,
+                                            ", not ", req.skill()));
+  v1::CounterfactualResponse out;
+  out.set_predicted_skill(d.skill());
+  v1::Counterfactual& c = *out.mutable_counterfactual();
+  c.set_decision_id(d.decision_id());
+  c.set_skill(req.skill());
+  for (size_t i = 0; i < cf->edits.size(); ++i) *c.add_edits() = EditProto(p, cf->edits[i], cf->before[i]);
+  c.set_total_change(cf->total_change);
+  *c.mutable_path() = ToPathProto(after);
+  c.set_model_version(d.model_version());
   return out;
 }
 

@@ -18,6 +18,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/pipeline/concept_tree.h"
+#include "common/tree/path_region.h"
 #include "common/util/lru_cache.h"
 #include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/policy.pb.h"
@@ -53,6 +54,9 @@ class PolicyEngine {
   absl::StatusOr<v1::Decision> Explain(const std::string& decision_id);
   absl::StatusOr<v1::Intervention> Intervene(const v1::InterveneRequest& req);
   absl::StatusOr<v1::DiagnoseResponse> Diagnose(const v1::DiagnoseRequest& req);
+  // The fewest concept edits (then the smallest total change) that make the decision's tree
+  // choose req.skill (common/tree/counterfactual.h); computed, not stored.
+  absl::StatusOr<v1::CounterfactualResponse> Counterfactual(const v1::CounterfactualRequest& req);
   absl::StatusOr<v1::ExportResponse> Export(const v1::ExportRequest& req);
   // Forgets an episode's c_{t-1}.
   void ResetEpisode(const std::string& episode_id);
@@ -63,6 +67,8 @@ class PolicyEngine {
  private:
   absl::StatusOr<std::shared_ptr<const PolicyModel>> Build(const v1::GetModelResponse& m);
   absl::StatusOr<std::vector<double>> DecisionInput(const PolicyModel& m, const v1::Decision& d) const;
+  static v1::ConceptEdit EditProto(const pipeline::ConceptTreePolicy& policy, const tree::ConceptEdit& edit,
+                                   double before);
 
   PolicyBackend backend_;
   mutable std::mutex mu_;

@@ -59,6 +59,10 @@ grpc::Status PolicyServiceImpl::Intervene(grpc::ServerContext*, const v1::Interv
 grpc::Status PolicyServiceImpl::Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest* req, v1::DiagnoseResponse* out) {
   return Reply(engine_->Diagnose(*req), out);
 }
+grpc::Status PolicyServiceImpl::Counterfactual(grpc::ServerContext*, const v1::CounterfactualRequest* req,
+                                               v1::CounterfactualResponse* out) {
+  return Reply(engine_->Counterfactual(*req), out);
+}
 grpc::Status PolicyServiceImpl::Export(grpc::ServerContext*, const v1::ExportRequest* req, v1::ExportResponse* out) {
   return Reply(engine_->Export(*req), out);
 }

@@ -19,6 +19,8 @@ class PolicyServiceImpl final : public v1::PolicyService::Service {
   grpc::Status Explain(grpc::ServerContext*, const v1::ExplainRequest*, v1::ExplainResponse*) override;
   grpc::Status Intervene(grpc::ServerContext*, const v1::InterveneRequest*, v1::InterveneResponse*) override;
   grpc::Status Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest*, v1::DiagnoseResponse*) override;
+  grpc::Status Counterfactual(grpc::ServerContext*, const v1::CounterfactualRequest*,
+                              v1::CounterfactualResponse*) override;
   grpc::Status Export(grpc::ServerContext*, const v1::ExportRequest*, v1::ExportResponse*) override;
   grpc::Status ResetEpisode(grpc::ServerContext*, const v1::ResetEpisodeRequest*, v1::ResetEpisodeResponse*) override;
   grpc::Status ReloadTree(grpc::ServerContext*, const v1::ReloadTreeRequest*, v1::ReloadTreeResponse*) override;

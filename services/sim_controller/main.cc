@@ -22,7 +22,10 @@
 ABSL_FLAG(std::string, gateway, "", "gateway address (default 127.0.0.1:50056)");
 ABSL_FLAG(std::string, ingest, "", "ingest service address (default 127.0.0.1:50051)");
 ABSL_FLAG(std::string, store, "",
-          "store service address: label record-mode episodes with the simulated VLM (empty: no labels)");
+          "store service address: in record mode, serve the simulated VLM's answers about the stored window "
+          "frames at --vlm_listen (empty: no simulated VLM)");
+ABSL_FLAG(std::string, vlm_listen, "127.0.0.1:50058",
+          "with --store: where the simulated VLM's OpenAI-compatible endpoint listens (HOST:PORT; port 0: any)");
 ABSL_FLAG(std::string, robot, "panda-1", "robot id to register");
 ABSL_FLAG(std::string, camera, "side", "camera id of the streamed frames");
 ABSL_FLAG(std::string, task, "heat-bread", "task whose kitchen is simulated");
@@ -38,7 +41,7 @@ ABSL_FLAG(int, fault_step, 0, "episode step the fault hits (-1: every step)");
 ABSL_FLAG(double, slow_factor, 20, "slow_skill: how many times slower the window plays");
 ABSL_FLAG(bool, reconnect, true, "reconnect to the gateway after a session ends");
 ABSL_FLAG(std::string, labeler_identity, "labeler",
-          "with --tls_dir: the certificate (role service) the simulated VLM labeler writes labels with");
+          "with --tls_dir: the certificate (role service) the simulated VLM reads stored frames with");
 
 // Long by design: the controller's flags, read and checked in one list.
 int main(int argc, char** argv) {
@@ -97,14 +100,26 @@ int main(int argc, char** argv) {
   cl.heartbeat_ms = std::max(10, absl::GetFlag(FLAGS_heartbeat_ms));
   cl.reconnect = absl::GetFlag(FLAGS_reconnect);
   cl.log = log;
-  // Record mode through the camera path: the simulated VLM labels each stored window.
+  // Record mode through the camera path: the simulated VLM answers, over its OpenAI-compatible
+  // endpoint, about each stored window's first frame; the labeler service asks it.
   std::unique_ptr<sc::LabelingBackend> labeler;
+  std::unique_ptr<sc::SimVlmEndpoint> vlm;
+  std::atomic<sc::LabelingBackend*> answering{nullptr};  // read by the endpoint's threads
   sc::RobotBackend* backend = cell->get();
   if (!absl::GetFlag(FLAGS_store).empty()) {
+    auto started = sc::SimVlmEndpoint::Start(absl::GetFlag(FLAGS_vlm_listen), concepttree::sim::AnnotatorOptions{}.id,
+                                             log, [&answering] {
+                                               sc::LabelingBackend* l = answering.load();
+                                               return l != nullptr ? l->pending_windows() : 0;
+                                             });
+    if (!started.ok()) return fail(started.status());
+    vlm = *std::move(started);
     labeler = std::make_unique<sc::LabelingBackend>(
         cell->get(), concepttree::v1::StoreService::NewStub(cs::MakeChannel(absl::GetFlag(FLAGS_store), *labeler_security)),
-        log);
+        vlm.get(), log);
+    answering = labeler.get();
     backend = labeler.get();
+    log("\"event\":\"vlm_endpoint\",\"base_url\":\"" + vlm->base_url() + "\"");
   }
   sc::ControllerClient client(cl, backend);
   log("\"event\":\"started\",\"description\":\"" + (*cell)->Description() + "\"");
@@ -125,7 +140,9 @@ int main(int argc, char** argv) {
   if (!signalled) kill(getpid(), SIGTERM);
   signals.join();
   (*cell)->StopIdleCamera();
-  labeler.reset();  // finishes the queued windows
+  if (vlm) vlm->Stop();  // no handler asks the labeler any more
+  labeler.reset();      // finishes the queued windows (their answers are no longer served)
+  vlm.reset();
   camera.Stop();
   log("\"event\":\"stopped\",\"frames_sent\":" + std::to_string(camera.sent()) +
       ",\"frames_dropped\":" + std::to_string(camera.dropped()));

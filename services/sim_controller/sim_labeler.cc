@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/sha256.h"
 #include "services/common/log_fields.h"
 #include "services/common/rpc.h"
 
@@ -18,8 +19,9 @@ std::string Fields(const nlohmann::json& j) { return services::LogFields(j); }
 }  // namespace
 
 LabelingBackend::LabelingBackend(SimCell* cell, std::unique_ptr<v1::StoreService::StubInterface> store,
-                                 std::function<void(const std::string&)> log, LabelerOptions options)
-    : cell_(cell), store_(std::move(store)), log_(std::move(log)), options_(options) {
+                                 SimVlmEndpoint* vlm_endpoint, std::function<void(const std::string&)> log,
+                                 LabelerOptions options)
+    : cell_(cell), store_(std::move(store)), vlm_endpoint_(vlm_endpoint), log_(std::move(log)), options_(options) {
   worker_ = std::thread([this] { Worker(); });
 }
 
@@ -64,6 +66,11 @@ SkillOutcome LabelingBackend::Execute(const v1::SkillCommand& command, const std
     cv_.notify_all();
   }
   return o;
+}
+
+int LabelingBackend::pending_windows() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return static_cast<int>(jobs_.size()) + (busy_ ? 1 : 0);
 }
 
 int64_t LabelingBackend::labeled_frames() const {
@@ -133,38 +140,31 @@ void LabelingBackend::LabelWindow(const Job& job) {
                  {"error", error.empty() ? "no frame of the window reached the store" : error}}));
     return;
   }
-  const auto& names = cell_->task().concepts;
-  v1::PutLabelsRequest put;
-  std::string reply = "{";
-  for (size_t k = 0; k < names.size(); ++k)
-    absl::StrAppend(&reply, k ? ", " : "", "\"", names[k], "\": ", static_cast<int>(job.labels[k]));
-  reply += "}";
-  for (const auto& [index, frame_id] : frames) {
-    for (size_t k = 0; k < names.size(); ++k) {
-      v1::Label* l = put.add_labels();
-      l->set_frame_id(frame_id);
-      l->set_concept_name(names[k]);
-      l->set_value(job.labels[k]);
-      l->set_annotator("sim-vlm");
-      l->set_model(sim::AnnotatorOptions{}.id);
-      l->set_prompt_version("sim");
-      if (index == 0) l->set_raw_reply(reply);
-      l->set_copied_from_window_start(index != 0);
-    }
-  }
-  auto stored = services::Call("store.PutLabels", options_.deadline_ms, *store_, &v1::StoreService::StubInterface::PutLabels, put);
-  if (!stored.ok()) {
-    log_(Fields({{"event", "labels_not_stored"}, {"episode_id", job.episode_id}, {"step", job.step},
-                 {"error", std::string(stored.status().message())}}));
+  // The window's first frame as the store holds it: the image the labeler will send.
+  if (!frames.count(0)) {
+    log_(Fields({{"event", "window_not_answerable"}, {"episode_id", job.episode_id}, {"step", job.step},
+                 {"error", "the window's first frame did not reach the store"}}));
     return;
   }
+  v1::GetFrameRequest get;
+  get.set_frame_id(frames.at(0));
+  auto first = services::Call("store.GetFrame", options_.deadline_ms, *store_, &v1::StoreService::StubInterface::GetFrame, get);
+  if (!first.ok()) {
+    log_(Fields({{"event", "window_not_answerable"}, {"episode_id", job.episode_id}, {"step", job.step},
+                 {"error", std::string(first.status().message())}}));
+    return;
+  }
+  const auto& names = cell_->task().concepts;
+  std::vector<std::pair<std::string, int>> values;
+  for (size_t k = 0; k < names.size(); ++k) values.emplace_back(names[k], static_cast<int>(job.labels[k]));
+  vlm_endpoint_->Remember(util::Sha256Hex(first->frame().image()), std::move(values));
   {
     std::lock_guard<std::mutex> lock(mu_);
     labeled_frames_ += static_cast<int64_t>(frames.size());
     ++labeled_windows_;
   }
-  nlohmann::json j = {{"event", "window_labeled"}, {"episode_id", job.episode_id}, {"step", job.step},
-                      {"frames", frames.size()}, {"annotator", "sim-vlm"}};
+  nlohmann::json j = {{"event", "window_answer_ready"}, {"episode_id", job.episode_id}, {"step", job.step},
+                      {"frames", frames.size()}, {"model", sim::AnnotatorOptions{}.id}};
   if (static_cast<int>(frames.size()) < sim::kWindowFrames || !frames.count(0))
     j["missing_frames"] = sim::kWindowFrames - static_cast<int>(frames.size());
   log_(Fields(j));

@@ -4,13 +4,13 @@
 // episodes it asks the simulated VLM (common/sim/annotator.h) about the decision frame of
 // every skill window — the concept ground truth of the scene before the skill, through the
 // annotator's per-concept error rates and its "if uncertain, 0" bias — and, once the
-// window's frames are in the store (they travel camera -> ingest -> store), stores that
-// answer as the labels of all of them: frame 0 labelled, frames 1..49 copied
-// (Label.copied_from_window_start). Annotator id "sim-vlm", the one training uses by
-// default and the one `ctree store import` gives simulated episodes; model "sim-vlm-v1".
-// Other modes pass straight through.
+// window's first frame is in the store (frames travel camera -> ingest -> store), gives that
+// answer to the simulated VLM endpoint (sim_vlm_endpoint.h) under the stored image's hash. The
+// labels themselves come the way a lab's do: the labeler service asks the endpoint over HTTP
+// and stores the answer (`ctree label --endpoint <its URL> --model sim-vlm-v1 --annotator
+// sim-vlm`). Other modes pass straight through.
 //
-//   LabelingBackend labeled(cell.get(), v1::StoreService::NewStub(MakeChannel(store)), log);
+//   LabelingBackend labeled(cell.get(), v1::StoreService::NewStub(MakeChannel(store)), vlm.get(), log);
 //   ControllerClient client(options, &labeled);
 //
 // Labelling runs on its own thread, so a skill is never held up by it; a window whose
@@ -33,6 +33,7 @@
 #include "common/sim/annotator.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "services/sim_controller/sim_cell.h"
+#include "services/sim_controller/sim_vlm_endpoint.h"
 
 namespace concepttree::simctl {
 
@@ -47,7 +48,7 @@ struct LabelerOptions {
 
 class LabelingBackend final : public RobotBackend {
  public:
-  LabelingBackend(SimCell* cell, std::unique_ptr<v1::StoreService::StubInterface> store,
+  LabelingBackend(SimCell* cell, std::unique_ptr<v1::StoreService::StubInterface> store, SimVlmEndpoint* vlm_endpoint,
                   std::function<void(const std::string&)> log, LabelerOptions options = {});
   ~LabelingBackend() override;
 
@@ -62,7 +63,9 @@ class LabelingBackend final : public RobotBackend {
   void EStop(const std::string& reason) override { cell_->EStop(reason); }
   bool Silent() const override { return cell_->Silent(); }
 
-  // Frames labelled so far, and windows labelled (for logs and tests).
+  // Windows whose answer is not yet with the endpoint (queued or being settled).
+  int pending_windows() const;
+  // Frames of the windows answered so far, and those windows (for logs and tests).
   int64_t labeled_frames() const;
   int64_t labeled_windows() const;
   // Blocks until the queue is empty (tests).
@@ -79,6 +82,7 @@ class LabelingBackend final : public RobotBackend {
 
   SimCell* const cell_;
   const std::unique_ptr<v1::StoreService::StubInterface> store_;
+  SimVlmEndpoint* const vlm_endpoint_;
   const std::function<void(const std::string&)> log_;
   const LabelerOptions options_;
 

@@ -357,10 +357,47 @@ grpc::Status StoreServiceImpl::PutIntervention(grpc::ServerContext* ctx, const v
   return Reply(store_->PutIntervention(req->intervention()), out->mutable_intervention());
 }
 
+grpc::Status StoreServiceImpl::PutLabelAnswer(grpc::ServerContext* ctx, const v1::PutLabelAnswerRequest* req,
+                                              v1::PutLabelAnswerResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutLabelAnswer(req->answer()), out->mutable_answer());
+}
+
+grpc::Status StoreServiceImpl::FindLabelAnswer(grpc::ServerContext* ctx, const v1::FindLabelAnswerRequest* req,
+                                               v1::FindLabelAnswerResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  auto found = store_->FindLabelAnswer({.task = req->task(),
+                                        .image_sha256 = req->image_sha256(),
+                                        .concept_set_version = req->concept_set_version(),
+                                        .model = req->model(),
+                                        .prompt_version = req->prompt_version()});
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  if (found->has_value()) *out->mutable_answer() = **found;
+  return grpc::Status::OK;
+}
+
+grpc::Status StoreServiceImpl::ListLabelAnswers(grpc::ServerContext* ctx, const v1::ListLabelAnswersRequest* req,
+                                                v1::ListLabelAnswersResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListLabelAnswers(req->episode_id(), req->annotator()), out->mutable_answers());
+}
+
 grpc::Status StoreServiceImpl::ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
                                                  v1::ListInterventionsResponse* out) {
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListInterventions(req->decision_id()), out->mutable_interventions());
+}
+
+grpc::Status StoreServiceImpl::PutCounterfactual(grpc::ServerContext* ctx, const v1::PutCounterfactualRequest* req,
+                                                 v1::PutCounterfactualResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return Reply(store_->PutCounterfactual(req->counterfactual()), out->mutable_counterfactual());
+}
+
+grpc::Status StoreServiceImpl::ListCounterfactuals(grpc::ServerContext* ctx, const v1::ListCounterfactualsRequest* req,
+                                                   v1::ListCounterfactualsResponse* out) {
+  CT_STORE_CHECK_CALL(ctx);
+  return ReplyList(store_->ListCounterfactuals(req->decision_id()), out->mutable_counterfactuals());
 }
 
 grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::PutOverrideRequest* req, v1::PutOverrideResponse* out) {

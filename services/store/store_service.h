@@ -61,6 +61,12 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req, v1::PutLabelsResponse* out) override;
   grpc::Status ListLabels(grpc::ServerContext* ctx, const v1::ListLabelsRequest* req,
                           v1::ListLabelsResponse* out) override;
+  grpc::Status PutLabelAnswer(grpc::ServerContext* ctx, const v1::PutLabelAnswerRequest* req,
+                              v1::PutLabelAnswerResponse* out) override;
+  grpc::Status FindLabelAnswer(grpc::ServerContext* ctx, const v1::FindLabelAnswerRequest* req,
+                               v1::FindLabelAnswerResponse* out) override;
+  grpc::Status ListLabelAnswers(grpc::ServerContext* ctx, const v1::ListLabelAnswersRequest* req,
+                                v1::ListLabelAnswersResponse* out) override;
 
   grpc::Status PutFeatures(grpc::ServerContext* ctx, const v1::PutFeaturesRequest* req,
                            v1::PutFeaturesResponse* out) override;
@@ -81,6 +87,10 @@ class StoreServiceImpl final : public v1::StoreService::Service {
   grpc::Status PutIntervention(grpc::ServerContext* ctx, const v1::PutInterventionRequest* req, v1::PutInterventionResponse* out) override;
   grpc::Status ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
                                  v1::ListInterventionsResponse* out) override;
+  grpc::Status PutCounterfactual(grpc::ServerContext* ctx, const v1::PutCounterfactualRequest* req,
+                                 v1::PutCounterfactualResponse* out) override;
+  grpc::Status ListCounterfactuals(grpc::ServerContext* ctx, const v1::ListCounterfactualsRequest* req,
+                                   v1::ListCounterfactualsResponse* out) override;
   grpc::Status PutOverride(grpc::ServerContext* ctx, const v1::PutOverrideRequest* req, v1::PutOverrideResponse* out) override;
   grpc::Status ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
                              v1::ListOverridesResponse* out) override;

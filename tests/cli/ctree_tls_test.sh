@@ -18,10 +18,10 @@ fail() { echo "FAIL: $*" >&2; for f in "$data"/logs/*.log; do echo "== $f" >&2; 
 base=$((20000 + RANDOM % 12000))
 "$ctree" stack up --data "$data" --base-port "$base" --tls-dir "$tmp/certs" > "$tmp/up.txt" || fail "stack up --tls-dir"
 grep -q '"tls_dir"' "$data/stack.json" || fail "stack.json keeps the certificates' directory"
-for s in store concept policy ingest trainer gateway; do
+for s in store concept policy ingest trainer gateway labeler; do
   grep -q '"tls":true' "$data/logs/$s.log" || fail "$s serves TLS"
 done
-[[ $("$ctree" stack status --data "$data" | grep -c SERVING) == 6 ]] || fail "stack status over TLS"
+[[ $("$ctree" stack status --data "$data" | grep -c SERVING) == 7 ]] || fail "stack status over TLS"
 
 "$ctree" estop --data "$data" --robot panda-1 --reason "cli test" > /dev/null || fail "operator e-stop"
 if "$ctree" estop --data "$data" --identity viewer --reset --robot panda-1 2> "$tmp/viewer.txt"; then

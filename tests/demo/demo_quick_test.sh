@@ -80,6 +80,9 @@ if "no wrong decision" not in diag:
     new = re.search(r"new skill (.*)", iv).group(1).strip()
     assert new == expected, (new, expected, iv)
     print(f"diagnosis: the suggested edit turns the decision into {expected}")
+    cf = open(os.path.join(r, "heat-bread.counterfactual.txt")).read()
+    assert f"for {expected} the concept layer would have to read" in cf and "stored as counterfactual" in cf, cf
+    print(f"counterfactual: {cf.splitlines()[0]}")
 train = open(os.path.join(r, "heat-bread.training.txt")).read()
 assert "registered" in train, train[-500:]
 summary = open(os.path.join(r, "audit_summary.txt")).read()
@@ -90,11 +93,25 @@ assert backup.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 decisions = backup.execute("SELECT count(*) FROM decisions").fetchone()[0]
 pending = backup.execute("SELECT count(*) FROM commands WHERE state = 8").fetchone()[0]
 assert decisions > 0 and pending == 0, (decisions, pending)
+if "no wrong decision" not in diag:
+    assert backup.execute("SELECT count(*) FROM counterfactuals").fetchone()[0] == 1
+# The training labels came through the labeler service and HTTP from the simulated VLM's
+# endpoint: one valid answer per recorded window, stored with its reply and cost.
+answers = backup.execute("SELECT count(*), sum(ok) FROM label_answers WHERE annotator = 'sim-vlm'").fetchone()
+windows = backup.execute("SELECT count(*) FROM frames f JOIN episodes e ON e.episode_id = f.episode_id "
+                         "WHERE e.split = 'train' AND f.window_index = 0").fetchone()[0]
+assert answers[0] == windows and answers[1] == windows and windows > 0, (answers, windows)
+vlm_labels = backup.execute("SELECT count(*) FROM labels WHERE annotator = 'sim-vlm' AND model = 'sim-vlm-v1' "
+                            "AND prompt_version = 'ct-label-v1'").fetchone()[0]
+assert vlm_labels > 0, vlm_labels
+labelling = open(os.path.join(r, "heat-bread.labelling.txt")).read()
+assert "succeeded" in labelling and "cost:" in labelling, labelling
+print(f"labels: {windows} windows answered over HTTP by the simulated VLM, {vlm_labels} frame labels")
 print(f"store backup: integrity ok, {decisions} decisions, no command left PENDING")
 print("report ok: CR", cr)
 PY
-grep -q '"event":"window_labeled"' "$tmp/demo/var/logs/sim_controller_panda-rec-heat-bread.log" \
-  || { echo "the recording controller labelled no window"; exit 1; }
+grep -q '"event":"window_answer_ready"' "$tmp/demo/var/logs/sim_controller_panda-rec-heat-bread.log" \
+  || { echo "the recording controller's simulated VLM saw no window"; exit 1; }
 # Nothing the demo started is still running.
 if pgrep -f -- "$tmp/demo" > /dev/null; then
   echo "processes left behind:"; pgrep -af -- "$tmp/demo"; exit 1

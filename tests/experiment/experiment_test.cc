@@ -379,6 +379,19 @@ TEST_F(ExperimentData, LinearHeadsAndInterventions) {
     EXPECT_EQ(cs.truth_agrees, (cs.suggested > 0.5) == (cs.truth == 1));
   }
   EXPECT_EQ(single, iv->single_edit);
+  // Every wrong decision whose expert skill a leaf predicts has a counterfactual, never with
+  // more edits than the diagnosis (which keeps to the nearest path).
+  int with_cf = 0;
+  for (const auto& cs : iv->cases) {
+    if (cs.counterfactual_edits < 0) continue;
+    ++with_cf;
+    EXPECT_GE(cs.counterfactual_edits, 1);
+    if (cs.diagnosed) {
+      EXPECT_LE(cs.counterfactual_edits, cs.edits);
+    }
+  }
+  EXPECT_EQ(with_cf, iv->counterfactuals);
+  EXPECT_EQ(iv->counterfactuals, iv->diagnosed);
 }
 
 TEST(Paper, NumbersAsPrinted) {

@@ -14,7 +14,8 @@ if(TARGET ct_store AND TARGET ct_sim)
   foreach(t gateway_closed_loop_test gateway_tls_test)
     if(TARGET ${t})
       # The tests run these binaries from ${CMAKE_BINARY_DIR}/bin.
-      foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service ctree)
+      foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service
+                  labeler_service ctree)
         if(TARGET ${bin})
           add_dependencies(${t} ${bin})
         endif()

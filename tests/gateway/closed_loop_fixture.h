@@ -24,6 +24,7 @@
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
+#include "concepttree/v1/labeler.grpc.pb.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -190,7 +191,7 @@ class ClosedLoop : public ::testing::Test {
       ASSERT_TRUE(op.ok()) << op.status();
       services::SetClientSecurity(*op);
     }
-    auto s = testing::LocalStack::Start({"store", "ingest", "concept", "policy", "gateway"}, "", tls_dir);
+    auto s = testing::LocalStack::Start({"store", "ingest", "concept", "policy", "gateway", "labeler"}, "", tls_dir);
     ASSERT_TRUE(s.ok()) << s.status();
     stack_ = s->release();
     store_ = v1::StoreService::NewStub(MakeChannel(stack_->Address("store"))).release();
@@ -263,7 +264,8 @@ class ClosedLoop : public ::testing::Test {
                             "--ingest", stack_->Address("ingest"), "--robot", robot, "--task", kTask, "--seed",
                             std::to_string(kSeed), "--split", "test", "--fps", "100", "--idle_fps", "0.25",
                             "--encoding", encoding, "--heartbeat_ms", "500", "--fault", fault, "--fault_step",
-                            std::to_string(fault_step), "--store", stack_->Address("store"), "--tls_dir", *tls_dir_},
+                            std::to_string(fault_step), "--store", stack_->Address("store"), "--vlm_listen",
+                            "127.0.0.1:0", "--tls_dir", *tls_dir_},
                            log));
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
     while (!Connected(robot)) {

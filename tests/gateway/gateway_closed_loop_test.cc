@@ -231,6 +231,69 @@ TEST_F(ClosedLoop, SupervisedEpisodeFromTheCommandLine) {
   EXPECT_THAT(out, HasSubstr("--skill"));
 }
 
+// The task's concept set stored and frozen (the labeler labels only a reviewed set), then one
+// labelling job against the simulated VLM endpoint the controller's log names, watched to its end.
+void LabelThroughTheLabeler(v1::StoreService::StubInterface* store, const std::string& labeler_address,
+                            const std::string& controller_log) {
+  std::string base_url;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (base_url.empty() && std::chrono::steady_clock::now() < until) {
+    const std::string log = util::ReadFile(controller_log).value_or("");
+    const size_t at = log.find("\"base_url\":\"");
+    if (at != std::string::npos) base_url = log.substr(at + 12, log.find('"', at + 12) - at - 12);
+    if (base_url.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_FALSE(base_url.empty()) << "no vlm_endpoint in " << controller_log;
+  v1::GetConceptSetRequest get;
+  get.set_task(kTask);
+  v1::GetConceptSetResponse have;
+  grpc::ClientContext c0;
+  SetDeadline(&c0, 5000);
+  if (!store->GetConceptSet(&c0, get, &have).ok()) {
+    v1::PutConceptSetRequest put;
+    put.mutable_concept_set()->set_task(kTask);
+    for (const std::string& name : sim::GetTask(kTask).concepts) put.mutable_concept_set()->add_concepts()->set_name(name);
+    grpc::ClientContext c1;
+    SetDeadline(&c1, 5000);
+    v1::PutConceptSetResponse stored;
+    ASSERT_TRUE(store->PutConceptSet(&c1, put, &stored).ok());
+    have.mutable_concept_set()->set_version(stored.concept_set().version());
+  }
+  if (!have.concept_set().frozen()) {
+    v1::FreezeConceptSetRequest fr;
+    fr.set_task(kTask);
+    fr.set_version(have.concept_set().version());
+    v1::FreezeConceptSetResponse frozen;
+    grpc::ClientContext c2;
+    SetDeadline(&c2, 5000);
+    ASSERT_TRUE(store->FreezeConceptSet(&c2, fr, &frozen).ok());
+  }
+  auto labeler = v1::LabelerService::NewStub(MakeChannel(labeler_address));
+  v1::StartLabelingRequest req;
+  req.set_task(kTask);
+  req.set_annotator("sim-vlm");
+  req.mutable_endpoint()->set_base_url(base_url);
+  req.mutable_endpoint()->set_model("sim-vlm-v1");
+  req.set_requests_per_second(50);
+  v1::StartLabelingResponse started;
+  grpc::ClientContext c3;
+  SetDeadline(&c3, 5000);
+  const grpc::Status st = labeler->StartLabeling(&c3, req, &started);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  v1::WatchLabelingRequest w;
+  w.set_job_id(started.job().job_id());
+  grpc::ClientContext c4;
+  SetDeadline(&c4, 60000);
+  auto reader = labeler->WatchLabeling(&c4, w);
+  v1::WatchLabelingResponse item;
+  v1::LabelingJob last = started.job();
+  while (reader->Read(&item)) last = item.job();
+  EXPECT_TRUE(reader->Finish().ok());
+  EXPECT_EQ(last.state(), v1::LABELING_STATE_SUCCEEDED) << last.error();
+  EXPECT_EQ(last.windows_failed(), 0);
+  EXPECT_GT(last.windows_labelled(), 0);
+}
+
 // Long by design: one scenario in order, each step asserted where it happens.
 TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
   // JPEG frames on the wire, as a real camera sends them; no policy involved.
@@ -285,6 +348,10 @@ TEST_F(ClosedLoop, RecordModeRecordsATrainingEpisode) {
     EXPECT_EQ(f.robot_id(), "panda-rec");
     EXPECT_EQ(f.crop().side(), 720) << "centre crop of the 1280x720 camera frame";
   }
+
+  // The labels come the way a lab's do: the labeler service asks the cell's simulated VLM over
+  // its OpenAI-compatible endpoint (the URL is in the controller's log) about each window.
+  LabelThroughTheLabeler(store_, stack_->Address("labeler"), stack_->data_dir() + "/sim_controller_panda-rec.log");
 
   // The simulated VLM labelled every stored frame of every window: frame 0 answered,
   // frames 1..49 copied from it (paper App. A.2), under the annotator training uses.

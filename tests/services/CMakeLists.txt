@@ -4,7 +4,8 @@ function(ct_test_runs_services test)
   if(NOT TARGET ${test})
     return()
   endif()
-  foreach(bin store_service concept_service policy_service ingest_service trainer_service gateway_service)
+  foreach(bin store_service concept_service policy_service ingest_service trainer_service gateway_service
+              labeler_service)
     if(TARGET ${bin})
       add_dependencies(${test} ${bin})
     endif()
@@ -18,6 +19,11 @@ ct_add_test(NAME proto_shape_test SOURCES proto_shape_test.cc LIBS ct_grpc LABEL
 if(TARGET ct_sim)
   ct_add_test(NAME stack_integration_test SOURCES stack_integration_test.cc
     LIBS ct_test_stack ct_sim ct_sim_proto ct_image ct_pipeline ct_grpc LABELS "service")
+endif()
+ct_add_test(NAME labeler_test SOURCES labeler_test.cc
+  LIBS ct_test_stack ct_grpc ct_util PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json absl::strings LABELS "service")
+if(TARGET labeler_test AND TARGET labeler_service AND TARGET store_service)
+  add_dependencies(labeler_test labeler_service store_service)
 endif()
 ct_add_test(NAME gateway_restart_test SOURCES gateway_restart_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
 if(TARGET gateway_restart_test AND TARGET gateway_service AND TARGET store_service)

@@ -33,6 +33,7 @@
 #include "concepttree/v1/concept.grpc.pb.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
 #include "concepttree/v1/ingest.grpc.pb.h"
+#include "concepttree/v1/labeler.grpc.pb.h"
 #include "concepttree/v1/policy.grpc.pb.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "concepttree/v1/trainer.grpc.pb.h"
@@ -82,14 +83,15 @@ Security Load(const std::string &dir, const std::string &identity) {
   return s.ok() ? *s : Security{};
 }
 
-// Every method of every service in the six service protos (a message of each file names it,
+// Every method of every service in the seven service protos (a message of each file names it,
 // which also links the file's descriptors into this binary).
 std::vector<std::string> ProtoMethods() {
   std::vector<std::string> out;
   for (const google::protobuf::FileDescriptor* file :
        {v1::RunEpisodeRequest::descriptor()->file(), v1::GetLatestFrameRequest::descriptor()->file(),
         v1::InferRequest::descriptor()->file(), v1::PredictRequest::descriptor()->file(),
-        v1::ListConceptSetsRequest::descriptor()->file(), v1::StartTrainingRequest::descriptor()->file()}) {
+        v1::ListConceptSetsRequest::descriptor()->file(), v1::StartTrainingRequest::descriptor()->file(),
+        v1::StartLabelingRequest::descriptor()->file()}) {
     EXPECT_EQ(file->service_count(), 1) << file->name();
     for (int s = 0; s < file->service_count(); ++s) {
       const auto* d = file->service(s);

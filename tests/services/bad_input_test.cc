@@ -1,4 +1,4 @@
-// The bad-input corpus: every RPC of the six services (as real processes) gets a set of
+// The bad-input corpus: every RPC of the seven services (as real processes) gets a set of
 // hostile requests built from its own request type by reflection — the empty message, path
 // traversal and SQL in every string, a 64 KiB string, negative and extreme numbers, NaN and
 // infinities, unknown enum values, long repeated fields, garbage bytes — each field also one
@@ -25,6 +25,7 @@
 #include "concepttree/v1/concept.grpc.pb.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
 #include "concepttree/v1/ingest.grpc.pb.h"
+#include "concepttree/v1/labeler.grpc.pb.h"
 #include "concepttree/v1/policy.grpc.pb.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "concepttree/v1/trainer.grpc.pb.h"
@@ -182,7 +183,7 @@ struct Service {
   const pb::ServiceDescriptor* descriptor;
 };
 
-// The six services, each reached through one of its file's messages (which links the file in).
+// The seven services, each reached through one of its file's messages (which links the file in).
 std::vector<Service> StackServices() {
   std::vector<Service> services;
   for (const auto& [name, file] : std::vector<std::pair<std::string, const pb::FileDescriptor*>>{
@@ -191,7 +192,8 @@ std::vector<Service> StackServices() {
            {"policy", v1::PredictRequest::descriptor()->file()},
            {"ingest", v1::GetLatestFrameRequest::descriptor()->file()},
            {"trainer", v1::StartTrainingRequest::descriptor()->file()},
-           {"gateway", v1::RunEpisodeRequest::descriptor()->file()}}) {
+           {"gateway", v1::RunEpisodeRequest::descriptor()->file()},
+           {"labeler", v1::StartLabelingRequest::descriptor()->file()}}) {
     EXPECT_EQ(file->service_count(), 1) << file->name();
     if (file->service_count() == 1) services.push_back({name, file->service(0)});
   }
@@ -214,10 +216,10 @@ std::vector<std::pair<std::string, std::string>> HostileRequests(const pb::Metho
 }
 
 TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
-  auto stack = testing::LocalStack::Start({"store", "concept", "policy", "ingest", "trainer", "gateway"});
+  auto stack = testing::LocalStack::Start({"store", "concept", "policy", "ingest", "trainer", "gateway", "labeler"});
   ASSERT_TRUE(stack.ok()) << stack.status();
   const std::vector<Service> services = StackServices();
-  ASSERT_EQ(services.size(), 6u);
+  ASSERT_EQ(services.size(), 7u);
   // Something stored before the corpus runs.
   auto store = v1::StoreService::NewStub(MakeChannel((*stack)->Address("store")));
   {
@@ -230,7 +232,7 @@ TEST(BadInput, EveryRpcAnswersHostileRequestsPreciselyAndNothingStoredIsLost) {
     ASSERT_TRUE(store->PutConceptSet(&ctx, put, &out).ok());
   }
   // Streams that wait for events by design end at the deadline; that is their answer.
-  const std::set<std::string> waits = {"WatchEpisode", "WatchJob", "ControllerSession", "StreamFrames"};
+  const std::set<std::string> waits = {"WatchEpisode", "WatchJob", "WatchLabeling", "ControllerSession", "StreamFrames"};
   int cases = 0;
   std::map<grpc::StatusCode, int> codes;
   for (const Service& svc : services) {

@@ -66,7 +66,7 @@ TEST(ServiceCatalog, PeersComeFirstAndNameConfigFields) {
     EXPECT_EQ(FindService(e.name), &e);
     started.insert(e.name);
   }
-  EXPECT_EQ(ServiceCatalog().size(), 6u);
+  EXPECT_EQ(ServiceCatalog().size(), 7u);
   EXPECT_EQ(FindService("nonexistent"), nullptr);
   const auto args = PeerArguments("gateway", [](const std::string& peer) { return peer + ":1"; });
   EXPECT_EQ(args, (std::vector<std::string>{"--store", "store:1", "--policy", "policy:1", "--ingest", "ingest:1"}));

@@ -12,6 +12,7 @@
 #include "concepttree/v1/concept.grpc.pb.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
 #include "concepttree/v1/ingest.grpc.pb.h"
+#include "concepttree/v1/labeler.grpc.pb.h"
 #include "concepttree/v1/policy.grpc.pb.h"
 #include "concepttree/v1/store.grpc.pb.h"
 #include "concepttree/v1/trainer.grpc.pb.h"
@@ -28,7 +29,8 @@ std::vector<const ServiceDescriptor*> Services() {
   std::vector<const ServiceDescriptor*> out;
   for (const auto* file : {v1::InferRequest::descriptor()->file(), v1::RunEpisodeRequest::descriptor()->file(),
                            v1::GetLatestFrameRequest::descriptor()->file(), v1::PredictRequest::descriptor()->file(),
-                           v1::GetFrameRequest::descriptor()->file(), v1::StartTrainingRequest::descriptor()->file()}) {
+                           v1::GetFrameRequest::descriptor()->file(), v1::StartTrainingRequest::descriptor()->file(),
+                           v1::StartLabelingRequest::descriptor()->file()}) {
     EXPECT_EQ(file->service_count(), 1) << file->name();
     for (int i = 0; i < file->service_count(); ++i) out.push_back(file->service(i));
   }
@@ -50,7 +52,7 @@ TEST(ProtoShape, EveryRpcHasItsOwnRequestAndResponse) {
       }
     }
   }
-  EXPECT_EQ(methods, 67);
+  EXPECT_EQ(methods, 77);
 }
 
 // Method names are unique across the services, so each request name says which RPC it is for

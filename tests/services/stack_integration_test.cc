@@ -312,6 +312,46 @@ TEST_F(StackIntegration, WholePath) {
     const grpc::Status is = policy->Intervene(&c2, ir, &iv);
     ASSERT_TRUE(is.ok()) << is.error_message();
     EXPECT_EQ(iv.intervention().new_skill(), other);
+
+    // The counterfactual for the same skill: no more edits than the diagnosis, its path ends
+    // at a leaf of that skill; kept with the decision when the operator asks.
+    v1::CounterfactualRequest cr;
+    cr.set_decision_id(d0.decision_id());
+    cr.set_skill(other);
+    v1::CounterfactualResponse cf;
+    grpc::ClientContext c3;
+    SetDeadline(&c3, 10000);
+    const grpc::Status cs = policy->Counterfactual(&c3, cr, &cf);
+    ASSERT_TRUE(cs.ok()) << cs.error_message();
+    EXPECT_EQ(cf.predicted_skill(), d0.skill());
+    ASSERT_GE(cf.counterfactual().edits_size(), 1);
+    EXPECT_LE(cf.counterfactual().edits_size(), dg.edits_size());
+    EXPECT_TRUE(cf.counterfactual().edits(0).has_before());
+    EXPECT_GT(cf.counterfactual().total_change(), 0);
+    EXPECT_GE(cf.counterfactual().path().steps_size(), 1);
+    v1::PutCounterfactualRequest put;
+    *put.mutable_counterfactual() = cf.counterfactual();
+    v1::PutCounterfactualResponse stored;
+    grpc::ClientContext c4;
+    SetDeadline(&c4, 10000);
+    ASSERT_TRUE(store->PutCounterfactual(&c4, put, &stored).ok());
+    v1::ListCounterfactualsRequest lr;
+    lr.set_decision_id(d0.decision_id());
+    v1::ListCounterfactualsResponse listed;
+    grpc::ClientContext c5;
+    SetDeadline(&c5, 10000);
+    ASSERT_TRUE(store->ListCounterfactuals(&c5, lr, &listed).ok());
+    ASSERT_EQ(listed.counterfactuals_size(), 1);
+    EXPECT_EQ(listed.counterfactuals(0).skill(), other);
+    EXPECT_EQ(listed.counterfactuals(0).counterfactual_id(), stored.counterfactual().counterfactual_id());
+
+    // A skill outside the library is the caller's mistake, named.
+    cr.set_skill("teleport(bread)");
+    grpc::ClientContext c6;
+    SetDeadline(&c6, 10000);
+    const grpc::Status unknown = policy->Counterfactual(&c6, cr, &cf);
+    EXPECT_EQ(unknown.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(unknown.error_message().find("teleport(bread)"), std::string::npos) << unknown.error_message();
   }
 
   // 8. A second job on the same frames reuses the feature cache; the task's skill library now

@@ -1,5 +1,6 @@
 // Store tests: decisions, interventions and overrides (common/store/decisions.cc) and
 // the audit query (common/store/audit.cc).
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -140,6 +141,55 @@ TEST_P(StoreTest, InterventionsAndOverridesAreLinkedToTheirDecision) {
   iv.set_decision_id("d-1");
   iv.clear_edits();
   EXPECT_THAT(store_->PutIntervention(iv).status().message(), HasSubstr("intervention.edits is empty"));
+}
+
+TEST_P(StoreTest, CounterfactualsAreKeptWithTheirDecision) {
+  AddModel("m1");
+  ASSERT_OK(store_->PutDecision(MakeDecision("d-1", 1700000500, "open(fridge)")));
+  v1::Counterfactual cf;
+  cf.set_decision_id("d-1");
+  cf.set_skill("close(fridge)");
+  auto* e = cf.add_edits();
+  e->set_concept_name("door_open");
+  e->set_value(0.61);
+  e->set_before(0.4);
+  cf.set_total_change(0.21);
+  *cf.mutable_path()->add_steps() = Step(0, "door_open", 0.5, 0.61);
+  cf.mutable_path()->set_leaf(2);
+  cf.set_model_version("m1");
+  auto put = store_->PutCounterfactual(cf);
+  ASSERT_OK(put);
+  EXPECT_FALSE(put->counterfactual_id().empty());
+  EXPECT_TRUE(put->has_time());
+  EXPECT_EQ(put->edits(0).copy(), v1::CONCEPT_COPY_CURRENT);  // the default copy
+  v1::Counterfactual none = cf;                                 // "already chosen": no edits
+  none.set_skill("open(fridge)");
+  none.clear_edits();
+  none.set_total_change(0);
+  ASSERT_OK(store_->PutCounterfactual(none));
+  EXPECT_FALSE(store_->GetDecision("d-1")->intervened());  // a counterfactual is not an intervention
+
+  auto list = store_->ListCounterfactuals("d-1");
+  ASSERT_OK(list);
+  ASSERT_EQ(list->size(), 2u);
+  EXPECT_TRUE(MessageDifferencer::Equals((*list)[0], *put));
+  EXPECT_EQ((*list)[1].skill(), "open(fridge)");
+
+  EXPECT_EQ(store_->PutCounterfactual(*put).status().code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store_->ListCounterfactuals("d-404").status().code(), absl::StatusCode::kNotFound);
+  v1::Counterfactual bad = cf;
+  bad.set_decision_id("d-404");
+  EXPECT_EQ(store_->PutCounterfactual(bad).status().code(), absl::StatusCode::kFailedPrecondition);
+  bad = cf;
+  bad.mutable_edits(0)->set_before(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_THAT(store_->PutCounterfactual(bad).status().message(), HasSubstr("counterfactual.edits[0]: a value is not finite"));
+  bad = cf;
+  bad.set_total_change(-1);
+  EXPECT_EQ(store_->PutCounterfactual(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  bad = cf;
+  bad.clear_skill();
+  EXPECT_THAT(store_->PutCounterfactual(bad).status().message(), HasSubstr("counterfactual.skill is empty"));
+  EXPECT_EQ(store_->ListCounterfactuals("d-1")->size(), 2u);  // nothing half-written
 }
 
 // ----------------------------------------------------------------------------------------

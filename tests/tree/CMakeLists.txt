@@ -7,4 +7,4 @@ set_tests_properties(tree_sklearn_reference PROPERTIES FIXTURES_SETUP sklearn_tr
 ct_add_test(NAME tree_sklearn_parity_test SOURCES sklearn_parity_test.cc
   LIBS ct_tree LABELS "reference" FIXTURES sklearn_tree)
 ct_add_test(NAME tree_unit_test SOURCES tree_unit_test.cc LIBS ct_tree LABELS "unit")
-ct_add_test(NAME tree_diagnosis_test SOURCES diagnosis_test.cc LIBS ct_tree LABELS "unit")
+ct_add_test(NAME tree_diagnosis_test SOURCES diagnosis_test.cc counterfactual_test.cc LIBS ct_tree LABELS "unit")

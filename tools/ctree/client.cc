@@ -24,12 +24,14 @@ std::string StackAddresses::Of(const std::string& s) const {
   if (s == "policy") return policy;
   if (s == "store") return store;
   if (s == "trainer") return trainer;
+  if (s == "labeler") return labeler;
   return gateway;
 }
 
 absl::Status SaveAddresses(const std::string& dir, const StackAddresses& a) {
   nlohmann::json j = {{"ingest", a.ingest}, {"concept", a.concept_addr}, {"policy", a.policy},
                       {"store", a.store},   {"trainer", a.trainer},      {"gateway", a.gateway},
+                      {"labeler", a.labeler},
                       {"tls_dir", a.tls_dir}};
   return util::WriteFile(dir + "/stack.json", j.dump(2) + "\n");
 }
@@ -46,6 +48,7 @@ absl::StatusOr<StackAddresses> LoadAddresses(const std::string& dir) {
     a.store = j.value("store", a.store);
     a.trainer = j.value("trainer", a.trainer);
     a.gateway = j.value("gateway", a.gateway);
+    a.labeler = j.value("labeler", a.labeler);
     a.tls_dir = j.value("tls_dir", a.tls_dir);
   } catch (const std::exception& e) {
     return absl::DataLossError(absl::StrCat(dir, "/stack.json: ", e.what()));
@@ -75,6 +78,7 @@ absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port)
     s.store = absl::StrCat(host, ":", *base + 3);
     s.trainer = absl::StrCat(host, ":", *base + 4);
     s.gateway = absl::StrCat(host, ":", *base + 5);
+    s.labeler = absl::StrCat(host, ":", *base + 6);
   }
   s.ingest = a.Get("ingest", s.ingest);
   s.concept_addr = a.Get("concept", s.concept_addr);
@@ -82,6 +86,7 @@ absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port)
   s.store = a.Get("store", s.store);
   s.trainer = a.Get("trainer", s.trainer);
   s.gateway = a.Get("gateway", s.gateway);
+  s.labeler = a.Get("labeler", s.labeler);
   s.tls_dir = a.Get("tls-dir", s.tls_dir);
   if (!s.tls_dir.empty()) {
     std::error_code ec;
@@ -119,6 +124,11 @@ std::string CheckHealth(const std::string& address, int deadline_ms) {
 int ClientDeadline(Args& a) {
   auto d = a.Int("deadline-ms", 30000);
   return d.ok() && *d > 0 ? *d : 30000;
+}
+
+absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd) {
+  if (a.positional().size() != 1) return absl::InvalidArgumentError(absl::StrCat("give one decision id: ctree ", cmd, " DECISION"));
+  return a.positional()[0];
 }
 
 }  // namespace concepttree::cli

@@ -16,13 +16,15 @@ struct StackAddresses {
   std::string store = services::kDefaultStore;
   std::string trainer = services::kDefaultTrainer;
   std::string gateway = services::kDefaultGateway;
+  std::string labeler = services::kDefaultLabeler;
   // Mutual TLS: the certificates' directory (scripts/make_certs.sh); empty = plaintext.
   std::string tls_dir;
   std::string Of(const std::string& service) const;
 };
 
 // From --host/--base-port (stack up), --data DIR (the addresses `stack up` saved there),
-// and per-service overrides --store, --policy, --trainer, --concept, --ingest, --gateway.
+// and per-service overrides --store, --policy, --trainer, --concept, --ingest, --gateway,
+// --labeler.
 // Also sets this process's TLS: --tls-dir DIR (else the one the stack saved) with the
 // certificate --identity NAME (default "operator").
 absl::StatusOr<StackAddresses> AddressesFromFlags(Args& a, bool allow_base_port = false);
@@ -41,5 +43,8 @@ std::string EnumLabel(const std::string& name, const std::string& prefix);
 
 // Deadline for client calls (--deadline-ms, default 30000).
 int ClientDeadline(Args& a);
+
+// The one positional argument of `ctree <cmd> DECISION`; InvalidArgument naming the usage.
+absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd);
 
 }  // namespace concepttree::cli

@@ -396,11 +396,6 @@ absl::Status Audit(Args& a) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd) {
-  if (a.positional().size() != 1) return absl::InvalidArgumentError(absl::StrCat("give one decision id: ctree ", cmd, " DECISION"));
-  return a.positional()[0];
-}
-
 absl::Status Explain(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
   const int dl = ClientDeadline(a);

@@ -196,7 +196,7 @@ std::vector<Command> StackCommands() {
        "                      [--timeout 30] [--tls-dir DIR]\n"
        "  --tls-dir DIR: mutual TLS with the certificates of scripts/make_certs.sh DIR (saved for later\n"
        "  commands); without it the services run plaintext (--insecure), which only loopback allows.\n"
-       "  Ports: ingest base+0, concept +1, policy +2, store +3, trainer +4, gateway +5.\n" + common,
+       "  Ports: ingest base+0, concept +1, policy +2, store +3, trainer +4, gateway +5, labeler +6.\n" + common,
        {}, Up},
       {"stack", "down", "stop the services (SIGTERM, then SIGKILL after 10 s)",
        "usage: ctree stack down [--data DIR]\n" + common, {}, Down},
