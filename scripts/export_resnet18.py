@@ -8,8 +8,11 @@ global average pooling + flatten (512-d), exports it to ONNX and then folds away
 initialiser (torch emits them, e.g. for parameters it deduplicates).
 
 Weights are never downloaded: they come from --weights-path (a state_dict .pth) or from
-torchvision's cache (TORCH_HOME/hub/checkpoints/resnet18-f37072fd.pth). Needs torch,
-torchvision and onnx; if the cv2 module is present the exported file is checked against torch.
+torchvision's cache (TORCH_HOME/hub/checkpoints/resnet18-f37072fd.pth); --random-init SEED
+exports the architecture with untrained weights (tests, benchmarks). Needs torch, torchvision
+and onnx (Debian: python3-torch, python3-torchvision, python3-onnx; run with /usr/bin/python3);
+if the cv2 module is present the exported file is checked against torch.
+tests/encoder/resnet18_torch_test.cc checks the product's ONNX encoder against torch.
 
     python3 scripts/export_resnet18.py --out models/resnet18_features.onnx
     # then: EncoderSpec{kind="onnx", model_path="models/resnet18_features.onnx"}  -> dim 512
@@ -83,33 +86,41 @@ def _cached_weights_path() -> str:
     return os.path.join(torch.hub.get_dir(), "checkpoints", "resnet18-f37072fd.pth")
 
 
-def build_feature_extractor(weights_path: str | None):
-    """ResNet-18 with ImageNet weights and fc = Identity, in eval mode. Never downloads."""
+def build_feature_extractor(weights_path: str | None, random_init_seed: int | None = None):
+    """ResNet-18 with fc = Identity, in eval mode. Never downloads.
+
+    Weights: ImageNet from `weights_path` (or torchvision's cache), or, with `random_init_seed`,
+    torchvision's own random initialisation after torch.manual_seed(seed) — features that mean
+    nothing, for tests and benchmarks that need the architecture and not the weights.
+    """
     import torch
     import torchvision
 
-    path = weights_path or _cached_weights_path()
-    if not os.path.isfile(path):
-        sys.exit(
-            f"export_resnet18: ImageNet weights not found at '{path}'. Pass --weights-path "
-            "with torchvision's resnet18 state_dict (resnet18-f37072fd.pth); this script does "
-            "not download."
-        )
+    if random_init_seed is not None:
+        torch.manual_seed(random_init_seed)
     model = torchvision.models.resnet18(weights=None)
-    state = torch.load(path, map_location="cpu")
-    if isinstance(state, dict) and "state_dict" in state:
-        state = state["state_dict"]
-    model.load_state_dict(state)
+    if random_init_seed is None:
+        path = weights_path or _cached_weights_path()
+        if not os.path.isfile(path):
+            sys.exit(
+                f"export_resnet18: ImageNet weights not found at '{path}'. Pass --weights-path "
+                "with torchvision's resnet18 state_dict (resnet18-f37072fd.pth), or --random-init "
+                "SEED for untrained weights; this script does not download."
+            )
+        state = torch.load(path, map_location="cpu")
+        if isinstance(state, dict) and "state_dict" in state:
+            state = state["state_dict"]
+        model.load_state_dict(state)
     model.fc = torch.nn.Identity()
     model.eval()
     return model
 
 
-def export(out_path: str, opset: int, weights_path: str | None, input_size: int) -> None:
+def export(model, out_path: str, opset: int, input_size: int, weights: str) -> None:
+    """Writes `model` (from build_feature_extractor) to `out_path` as ONNX without Identity nodes."""
     import onnx
     import torch
 
-    model = build_feature_extractor(weights_path)
     dummy = torch.zeros(1, 3, input_size, input_size)
     out_dir = os.path.dirname(os.path.abspath(out_path))
     os.makedirs(out_dir, exist_ok=True)
@@ -130,7 +141,7 @@ def export(out_path: str, opset: int, weights_path: str | None, input_size: int)
     folded = fold_identity_nodes(onnx_model)
     onnx.checker.check_model(onnx_model)
     onnx_model.doc_string = (
-        "torchvision ResNet-18 (ImageNet-1k), fc removed: input 'input' Nx3xHxW RGB "
+        f"torchvision ResNet-18 ({weights}), fc removed: input 'input' Nx3xHxW RGB "
         "normalised with ImageNet mean/std, output 'features' Nx512"
     )
     onnx.save(onnx_model, out_path)
@@ -168,9 +179,20 @@ def main(argv: list[str] | None = None) -> None:
         default=None,
         help="torchvision resnet18 state_dict (.pth); default: torch hub cache",
     )
+    parser.add_argument(
+        "--random-init",
+        type=int,
+        default=None,
+        metavar="SEED",
+        help="untrained weights (torchvision's initialisation, seeded): for tests and benchmarks",
+    )
     parser.add_argument("--input-size", type=int, default=224, help="dummy input side (224)")
     args = parser.parse_args(argv)
-    export(args.out, args.opset, args.weights_path, args.input_size)
+    if args.random_init is not None and args.weights_path:
+        parser.error("give --weights-path or --random-init, not both")
+    model = build_feature_extractor(args.weights_path, args.random_init)
+    weights = "ImageNet-1k" if args.random_init is None else f"random init, seed {args.random_init}"
+    export(model, args.out, args.opset, args.input_size, weights)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   # independent references used by the tests (run with /usr/bin/python3)
   python3 python3-numpy python3-sklearn python3-onnx
+  # ResNet-18 exported with torch and checked against it (tests/encoder/resnet18_torch_test.cc)
+  python3-torch python3-torchvision
   # rendering decision trees to SVG/PNG (optional at run time)
   graphviz
 )

@@ -32,7 +32,7 @@ struct FrameJob {
 // Renders and encodes `jobs` of one kitchen into rows of `out`, on `threads` workers.
 absl::Status EncodeJobs(const sim::Kitchen& kitchen, const encoder::Encoder& enc, const std::vector<FrameJob>& jobs,
                         int threads, const image::AugmentOptions& augment, FeatureCache* cache, Eigen::MatrixXd* out,
-                        double* render_s, double* encode_s) {
+                        double* render_s, double* encode_s, std::vector<cv::Mat>* images = nullptr) {
   std::atomic<size_t> next{0};
   std::mutex mu;
   absl::Status first_error;
@@ -61,6 +61,7 @@ absl::Status EncodeJobs(const sim::Kitchen& kitchen, const encoder::Encoder& enc
       }
       e += Seconds(t1, Clock::now());
       std::lock_guard<std::mutex> lock(mu);
+      if (images != nullptr && img.ok()) (*images)[static_cast<size_t>(jobs[i].row)] = *img;
       if (!h.ok()) {
         if (first_error.ok()) first_error = h.status();
         continue;
@@ -233,6 +234,7 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
 
   const int n_test_eps = TestEpisodesFor(task, o);
   d.test_features.setZero(n_test_eps * task.num_steps(), enc.dim());
+  if (o.keep_test_images) d.test_images.resize(static_cast<size_t>(n_test_eps * task.num_steps()));
   sim::EpisodeOptions test_opts = no_pixels;
   test_opts.labels = false;
   test_opts.similarity = false;
@@ -261,7 +263,7 @@ absl::StatusOr<TaskData> CollectTaskData(const sim::TaskSpec& task, const encode
       RETURN_IF_ERROR(kitchen->Execute(skill).status());
     }
     RETURN_IF_ERROR(EncodeJobs(*kitchen, enc, jobs, o.threads, o.augment, cache.get(), &d.test_features, &d.render_seconds,
-                               &d.encode_seconds));
+                               &d.encode_seconds, o.keep_test_images ? &d.test_images : nullptr));
     frames_done += static_cast<int>(jobs.size());
     if (o.on_frames) o.on_frames(frames_done, total_frames);
     d.test.push_back(std::move(ep));

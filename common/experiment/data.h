@@ -86,6 +86,8 @@ struct TaskData {
 
   Eigen::MatrixXd test_features;     // S x d, decision frames
   std::vector<TestEpisode> test;
+  // The decision frames themselves (256x256 RGB, row order), with DataOptions::keep_test_images.
+  std::vector<cv::Mat> test_images;
 
   int frame_stride = 1;
   int frames_per_window = 0;         // kept frames per training window
@@ -128,6 +130,9 @@ struct DataOptions {
   // Encoded features are looked up in and added to this cache directory (feature_cache.h),
   // keyed by encoder version and frame content; empty = no cache.
   std::string feature_cache_dir;
+  // Keep the test decision frames (TaskData::test_images), for methods that read pixels (the
+  // VLM policy).
+  bool keep_test_images = false;
   // After every encoded frame batch: (frames encoded so far, frames in total).
   std::function<void(int, int)> on_frames;
 };

@@ -168,6 +168,7 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
     const std::string task = spec->id;
     const int m = spec->num_concepts();
     DataOptions dopt = o.data;
+    dopt.keep_test_images = !o.vlm_policy.endpoint.empty();
     int last_frames = 0;
     dopt.on_frames = [&](int done, int all) {
       bar.Advance(done - last_frames, absl::StrCat(task, ": rendering + encoding frames ", done, "/", all));
@@ -182,6 +183,20 @@ absl::StatusOr<ExperimentResults> RunExperiment(const ExperimentOptions& options
     TaskInfo info = TaskInfoFor(*spec, data, inputs, o);
     ConceptAccuracyResult acc = EmptyAccuracy(task, data, m);
     RETURN_IF_ERROR(RunSeeds(o, data, inputs, &bar, &res, &acc));
+    if (!o.vlm_policy.endpoint.empty()) {
+      bar.SetLabel(absl::StrCat(task, ": asking the VLM policy at ", o.vlm_policy.endpoint));
+      ASSIGN_OR_RETURN(std::vector<VlmPolicyRun> runs, EvaluateVlmPolicy(data, o.vlm_policy));
+      for (VlmPolicyRun& run : runs) {
+        MethodResult m;
+        m.task = task;
+        m.method = kVlmPolicy;
+        m.history = run.history;
+        m.cr = {run.cr};  // asked once: one value, no seeds
+        m.step_accuracy = {run.step_accuracy};
+        res.methods.push_back(std::move(m));
+        res.vlm_policy.push_back(std::move(run));
+      }
+    }
     res.concept_accuracy.push_back(std::move(acc));
     info.method_seconds = Since(t_methods);
     res.tasks.push_back(std::move(info));

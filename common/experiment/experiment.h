@@ -14,6 +14,8 @@
 // seeds, so the std over seeds measures training randomness only.
 //
 // Methods (each with and without history):
+//   VLM Policy             a VLM names the next skill from the frame (vlm_policy_method.h),
+//                          when ExperimentOptions::vlm_policy names an endpoint; asked once
 //   ConceptTree            concept layer on VLM labels, BCE + λ·CE (λ 0.1; Coffee 0.5), tree
 //                          (entropy, balanced, max depth 7) on sigmoid concepts
 //   ConceptSLC             the same concept layer, sparse linear head (glm-saga path, Wong et al.
@@ -43,6 +45,7 @@
 #include "absl/status/statusor.h"
 #include "common/experiment/data.h"
 #include "common/experiment/methods.h"
+#include "common/experiment/vlm_policy_method.h"
 #include "common/tree/tree_model.h"
 
 namespace concepttree::experiment {
@@ -104,6 +107,8 @@ struct ExperimentOptions {
   bool progress = true;
   bool render_trees = true;
   std::string command_line;     // recorded in the outputs
+  // The VLM-policy baseline, run when vlm_policy.endpoint is set ("not run" otherwise).
+  VlmPolicyOptions vlm_policy;
 
   // The paper's protocol on `tasks`.
   static ExperimentOptions Full(std::vector<std::string> tasks);
@@ -213,6 +218,7 @@ struct InterventionResult {
 
 struct ExperimentResults {
   ExperimentOptions options;
+  std::vector<VlmPolicyRun> vlm_policy;  // per task, without and with history (when run)
   std::vector<TaskInfo> tasks;
   std::vector<MethodResult> methods;
   std::vector<DepthPoint> depth;

@@ -123,8 +123,11 @@ void CompletionSection(const ExperimentResults& r, std::string* out) {
   add(sep);
   for (bool h : {false, true}) {
     std::string row = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | VLM Policy |");
-    for (const auto& t : r.tasks)
-      absl::StrAppend(&row, " not run", PaperPct(PaperMainResult("VLM Policy", h, t.id)), " |");
+    for (const auto& t : r.tasks) {
+      const MethodResult* x = FindMethod(r, t.id, kVlmPolicy, h);
+      absl::StrAppend(&row, " ", x ? Pct(MS(x->cr)) : std::string("not run"), PaperPct(PaperMainResult("VLM Policy", h, t.id)),
+                      " |");
+    }
     add(row);
     for (const std::string& m : MethodNames()) {
       std::string line = absl::StrCat("| ", h ? "w/ H" : "w/o H", " | ", m, " |");
@@ -151,8 +154,20 @@ void CompletionSection(const ExperimentResults& r, std::string* out) {
       add(line);
     }
   add("");
-  add("The VLM policy needs a real VLM (the OpenAI-compatible client); the simulator has no VLM policy, so it is not "
-      "run here.");
+  if (r.vlm_policy.empty()) {
+    add("The VLM policy needs a VLM behind an OpenAI-compatible endpoint (`ctree experiment --vlm-policy-endpoint URL "
+        "--vlm-policy-model M`); none was given, so it is not run.");
+  } else {
+    add("VLM policy: asked once per decision (no training seed, so no std); a decision without a valid skill after "
+        "the retries counts as wrong.");
+    add("");
+    add("| Task | History | Model | CR % | step acc. % | decisions | unanswered | requests | tokens (prompt + completion) |");
+    add("|---|---|---|---|---|---|---|---|---|");
+    for (const VlmPolicyRun& v : r.vlm_policy)
+      add(absl::StrFormat("| %s | %s | %s | %.1f | %.1f | %d | %d | %d | %d + %d |", v.task, v.history ? "w/ H" : "w/o H",
+                          v.model, 100 * v.cr, 100 * v.step_accuracy, v.decisions, v.unanswered, v.requests,
+                          v.prompt_tokens, v.completion_tokens));
+  }
   add("");
 
 }

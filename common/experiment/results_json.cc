@@ -280,6 +280,13 @@ std::string ResultsJson(const ExperimentResults& r) {
   j["experiment"] = ExperimentJson(r);
   j["tasks"] = TasksJson(r);
   j["rows"] = MethodRowsJson(r);
+  json vlm = json::array();
+  for (const VlmPolicyRun& v : r.vlm_policy)
+    vlm.push_back({{"task", v.task}, {"history", v.history}, {"model", v.model}, {"endpoint", r.options.vlm_policy.endpoint},
+                   {"cr", v.cr}, {"step_accuracy", v.step_accuracy}, {"decisions", v.decisions},
+                   {"unanswered", v.unanswered}, {"requests", v.requests}, {"prompt_tokens", v.prompt_tokens},
+                   {"completion_tokens", v.completion_tokens}, {"first_failure", v.first_failure}});
+  j["vlm_policy"] = vlm;
   j["ablations"] = AblationsJson(r);
   j["interpretability"] = InterpretabilityJson(r);
   j["interventions"] = InterventionsJson(r);

@@ -1,8 +1,8 @@
 // Asks a VLM for the concept labels of one image (paper App. A.2): the versioned prompt
-// (label_prompt.h) with the image, the answer validated (label_reply.h). Transient failures
-// (connection, timeout, 429, 5xx, a reply that is not the API's JSON) are retried with
-// exponential backoff, honouring Retry-After; an invalid answer is asked again once with the
-// reason; after that the image is a failure with the last reason — never filled in.
+// (label_prompt.h) with the image, the answer validated (label_reply.h) through the shared
+// retry loop (ask.h): transient failures retried with backoff, an invalid answer asked again
+// once with the reason; after that the image is a failure with the last reason — never
+// filled in.
 //
 //   ImageLabeler labeler(&client, "gpt-4o", questions, {});
 //   LabelAnswer a = labeler.Label(png);
@@ -22,18 +22,11 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "common/vlm/ask.h"
 #include "common/vlm/chat_client.h"
 #include "common/vlm/label_prompt.h"
 
 namespace concepttree::vlm {
-
-struct RetryPolicy {
-  int max_requests = 6;        // HTTP requests per image, retries included
-  int answer_retries = 1;      // re-asks after an invalid answer
-  double backoff_initial_s = 0.5;
-  double backoff_max_s = 8;
-  double retry_after_max_s = 60;  // a longer Retry-After is cut to this
-};
 
 struct LabelAnswer {
   absl::Status status;          // OK: labels holds the answer; else why the image failed

@@ -20,8 +20,13 @@ ct_add_test(NAME encoder_factory_test
   SOURCES encoder_factory_test.cc test_models.cc
   LIBS ct_encoder absl::str_format
   LABELS unit)
+# ResNet-18 exported with Debian's python3-torch, checked against torch and trained / served.
+ct_add_test(NAME resnet18_torch_test
+  SOURCES resnet18_torch_test.cc scenes.cc test_models.cc
+  LIBS ct_pipeline ct_encoder ct_image opencv_imgproc absl::str_format
+  LABELS unit)
 if(CT_BUILD_TESTS)
-  foreach(t onnx_encoder_test encoder_factory_test)
+  foreach(t onnx_encoder_test encoder_factory_test resnet18_torch_test)
     target_compile_definitions(${t} PRIVATE ${_encoder_test_defs})
   endforeach()
 

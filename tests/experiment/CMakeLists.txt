@@ -7,3 +7,5 @@ if(TARGET ctree)
   set_tests_properties(experiment_cli_quick_test PROPERTIES LABELS "experiment;cli" TIMEOUT 400)
 endif()
 ct_add_test(NAME feature_cache_test SOURCES feature_cache_test.cc LIBS ct_experiment LABELS "unit")
+ct_add_test(NAME experiment_vlm_policy_test SOURCES vlm_policy_test.cc
+  LIBS ct_experiment ct_image ct_util PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json absl::strings LABELS "unit")

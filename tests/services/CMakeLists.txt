@@ -25,6 +25,20 @@ ct_add_test(NAME labeler_test SOURCES labeler_test.cc
 if(TARGET labeler_test AND TARGET labeler_service AND TARGET store_service)
   add_dependencies(labeler_test labeler_service store_service)
 endif()
+if(TARGET ct_sim)
+  ct_add_test(NAME recording_import_test SOURCES recording_import_test.cc
+    LIBS ct_test_stack ct_sim ct_image ct_grpc ct_util PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json absl::strings
+      opencv_videoio opencv_imgproc LABELS "service")
+  ct_test_runs_services(recording_import_test)
+  if(TARGET recording_import_test AND TARGET labeler_service AND TARGET ctree)
+    add_dependencies(recording_import_test labeler_service ctree)
+  endif()
+endif()
+ct_add_test(NAME concepts_cli_test SOURCES concepts_cli_test.cc
+  LIBS ct_test_stack PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json absl::strings LABELS "service")
+if(TARGET concepts_cli_test AND TARGET store_service AND TARGET ctree)
+  add_dependencies(concepts_cli_test store_service ctree)
+endif()
 ct_add_test(NAME gateway_restart_test SOURCES gateway_restart_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
 if(TARGET gateway_restart_test AND TARGET gateway_service AND TARGET store_service)
   add_dependencies(gateway_restart_test gateway_service store_service)

@@ -18,83 +18,18 @@
 #include "gtest/gtest.h"
 #include "httplib.h"
 #include "nlohmann/json.hpp"
+#include "tests/vlm/scripted_server.h"
 
 namespace concepttree::vlm {
 namespace {
 
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
-
-struct Scripted {
-  Scripted(int status = 200, std::string body = "", std::string content_type = "application/json",
-           std::string retry_after = "", int delay_ms = 0)
-      : status(status), body(std::move(body)), content_type(std::move(content_type)),
-        retry_after(std::move(retry_after)), delay_ms(delay_ms) {}
-  int status;
-  std::string body;
-  std::string content_type;
-  std::string retry_after;
-  int delay_ms;
-};
-
-std::string Completion(const std::string& content, const std::string& finish = "stop") {
-  return nlohmann::json({{"id", "cmpl-1"},
-                         {"model", "scripted-vlm"},
-                         {"choices", {{{"index", 0}, {"message", {{"role", "assistant"}, {"content", content}}},
-                                       {"finish_reason", finish}}}},
-                         {"usage", {{"prompt_tokens", 120}, {"completion_tokens", 30}}}})
-      .dump();
-}
+using vlm_testing::Completion;
+using vlm_testing::Scripted;
+using vlm_testing::ScriptedServer;
 
 const char kGood[] = R"({"door_open": 1, "cup_visible": 0})";
-
-// An HTTP server that answers each POST with the next scripted reply and keeps the requests.
-class ScriptedServer {
- public:
-  ScriptedServer() {
-    server_.Post("/v1/chat/completions", [this](const httplib::Request& req, httplib::Response& res) {
-      Scripted s;
-      {
-        std::lock_guard<std::mutex> l(mu_);
-        requests_.push_back(req);
-        if (!script_.empty()) {
-          s = script_.front();
-          script_.pop_front();
-        } else {
-          s = {200, Completion(kGood)};
-        }
-      }
-      if (s.delay_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(s.delay_ms));
-      res.status = s.status;
-      if (!s.retry_after.empty()) res.set_header("Retry-After", s.retry_after);
-      res.set_content(s.body, s.content_type.c_str());
-    });
-    port_ = server_.bind_to_any_port("127.0.0.1");
-    thread_ = std::thread([this] { server_.listen_after_bind(); });
-    for (int i = 0; i < 500 && !server_.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  ~ScriptedServer() {
-    server_.stop();
-    thread_.join();
-  }
-  void Then(Scripted s) {
-    std::lock_guard<std::mutex> l(mu_);
-    script_.push_back(std::move(s));
-  }
-  std::vector<httplib::Request> requests() {
-    std::lock_guard<std::mutex> l(mu_);
-    return requests_;
-  }
-  std::string base_url() const { return absl::StrCat("http://127.0.0.1:", port_, "/v1"); }
-
- private:
-  httplib::Server server_;
-  int port_ = 0;
-  std::thread thread_;
-  std::mutex mu_;
-  std::deque<Scripted> script_;
-  std::vector<httplib::Request> requests_;
-};
 
 // A TCP server that reads a request and answers `bytes` raw, then closes (abort: with a reset).
 class RawServer {
@@ -157,7 +92,7 @@ Outcome LabelWith(const std::string& base_url, RetryPolicy policy = {}, int time
 }
 
 TEST(ChatClient, SendsTheImageThePromptTheModelAndTheKey) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   const Outcome r = LabelWith(server.base_url());
   ASSERT_TRUE(r.answer.status.ok()) << r.answer.status;
   EXPECT_THAT(r.answer.labels, ElementsAre(1, 0));
@@ -181,7 +116,7 @@ TEST(ChatClient, SendsTheImageThePromptTheModelAndTheKey) {
 }
 
 TEST(ChatClient, AnInvalidAnswerIsAskedAgainWithTheReason) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({200, Completion(R"({"door_open": 1})")});
   const Outcome r = LabelWith(server.base_url());
   ASSERT_TRUE(r.answer.status.ok()) << r.answer.status;
@@ -203,7 +138,7 @@ TEST(ChatClient, AnAnswerThatStaysInvalidFailsWithItsReason) {
       {R"({"door_open": "yes", "cup_visible": 0})", "'door_open' is \"yes\""},        // "yes"
   };
   for (const auto& [content, reason] : cases) {
-    ScriptedServer server;
+    ScriptedServer server(kGood);
     server.Then({200, Completion(content)});
     server.Then({200, Completion(content)});
     const Outcome r = LabelWith(server.base_url());
@@ -216,7 +151,7 @@ TEST(ChatClient, AnAnswerThatStaysInvalidFailsWithItsReason) {
 }
 
 TEST(ChatClient, JsonInACodeFenceIsAccepted) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({200, Completion("```json\n{\"door_open\": 0, \"cup_visible\": 1}\n```")});
   const Outcome r = LabelWith(server.base_url());
   ASSERT_TRUE(r.answer.status.ok()) << r.answer.status;
@@ -224,7 +159,7 @@ TEST(ChatClient, JsonInACodeFenceIsAccepted) {
 }
 
 TEST(ChatClient, AReplyCutOffByTheTokenLimitIsInvalid) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({200, Completion(R"({"door_open": 1, "cup_visible": 0})", "length")});
   server.Then({200, Completion(R"({"door_open": 1, "cup_visible": 0})", "length")});
   const Outcome r = LabelWith(server.base_url());
@@ -232,7 +167,7 @@ TEST(ChatClient, AReplyCutOffByTheTokenLimitIsInvalid) {
 }
 
 TEST(ChatClient, TransientFailuresAreRetriedWithBackoffAndRetryAfter) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({429, R"({"error": "slow down"})", "application/json", "3"});
   server.Then({500, "internal error", "text/plain"});
   server.Then({200, "<html>proxy error</html>", "text/html"});   // not the API's JSON
@@ -244,7 +179,7 @@ TEST(ChatClient, TransientFailuresAreRetriedWithBackoffAndRetryAfter) {
 }
 
 TEST(ChatClient, TransientFailuresEndAfterTheRequestLimit) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   for (int i = 0; i < 4; ++i) server.Then({503, "busy", "text/plain"});
   const Outcome r = LabelWith(server.base_url(), {.max_requests = 3});
   EXPECT_EQ(r.answer.status.code(), absl::StatusCode::kUnavailable);
@@ -253,7 +188,7 @@ TEST(ChatClient, TransientFailuresEndAfterTheRequestLimit) {
 }
 
 TEST(ChatClient, ARefusedKeyIsNotRetried) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({401, R"({"error": {"message": "invalid api key"}})"});
   const Outcome r = LabelWith(server.base_url());
   EXPECT_EQ(r.answer.status.code(), absl::StatusCode::kUnauthenticated);
@@ -263,7 +198,7 @@ TEST(ChatClient, ARefusedKeyIsNotRetried) {
 }
 
 TEST(ChatClient, AServerWithoutJsonModeIsAskedWithoutIt) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({400, R"({"error": {"message": "response_format is not supported"}})"});
   const Outcome r = LabelWith(server.base_url());
   ASSERT_TRUE(r.answer.status.ok()) << r.answer.status;
@@ -273,7 +208,7 @@ TEST(ChatClient, AServerWithoutJsonModeIsAskedWithoutIt) {
 }
 
 TEST(ChatClient, AHugeReplyIsRefused) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({200, Completion(std::string(300 * 1024, 'x'))});
   const Outcome r = LabelWith(server.base_url());
   EXPECT_EQ(r.answer.status.code(), absl::StatusCode::kResourceExhausted);
@@ -282,7 +217,7 @@ TEST(ChatClient, AHugeReplyIsRefused) {
 }
 
 TEST(ChatClient, AReplySlowerThanTheTimeoutIsRetried) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   server.Then({200, Completion(kGood), "application/json", "", 1500});
   const Outcome r = LabelWith(server.base_url(), {}, /*timeout_ms=*/300);
   ASSERT_TRUE(r.answer.status.ok()) << r.answer.status;
@@ -326,7 +261,7 @@ TEST(ChatClient, ABadBaseUrlIsNamed) {
 }
 
 TEST(ChatClient, AdmissionEndsTheImage) {
-  ScriptedServer server;
+  ScriptedServer server(kGood);
   ChatClient client({.base_url = server.base_url()});
   ImageLabeler labeler(&client, "m", kConcepts, {}, [] { return absl::ResourceExhaustedError("request budget spent"); });
   const LabelAnswer a = labeler.Label(kPng);

@@ -3,7 +3,7 @@ file(GLOB CT_CTREE_COMMAND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}
 add_executable(ctree main.cc args.cc client.cc ${CT_CTREE_COMMAND_SOURCES})
 target_link_libraries(ctree PRIVATE ct_model ct_tree ct_util ct_service_common ct_grpc
   absl::strings absl::str_format nlohmann_json::nlohmann_json)
-foreach(lib ct_sim ct_sim_proto ct_experiment ct_image ct_encoder ct_concept ct_linear ct_metrics ct_pipeline)
+foreach(lib ct_recording ct_concept_set ct_vlm ct_sim ct_sim_proto ct_experiment ct_image ct_encoder ct_concept ct_linear ct_metrics ct_pipeline)
   if(TARGET ${lib})
     target_link_libraries(ctree PRIVATE ${lib})
   endif()

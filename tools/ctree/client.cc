@@ -1,10 +1,13 @@
 #include "tools/ctree/client.h"
 
 #include <cctype>
+#include <cstdlib>
 #include <filesystem>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/csv.h"
+#include "common/util/status_macros.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "nlohmann/json.hpp"
 #include "services/common/server.h"
@@ -124,6 +127,18 @@ std::string CheckHealth(const std::string& address, int deadline_ms) {
 int ClientDeadline(Args& a) {
   auto d = a.Int("deadline-ms", 30000);
   return d.ok() && *d > 0 ? *d : 30000;
+}
+
+absl::StatusOr<std::string> ApiKeyFromFlags(Args& a) {
+  const std::string file = a.Get("api-key-file", "");
+  if (!file.empty()) {
+    ASSIGN_OR_RETURN(std::string key, util::ReadFile(file));
+    key = std::string(absl::StripAsciiWhitespace(key));
+    if (key.empty()) return absl::InvalidArgumentError(absl::StrCat("--api-key-file ", file, " is empty"));
+    return key;
+  }
+  const char* env = std::getenv("OPENAI_API_KEY");
+  return std::string(env == nullptr ? "" : env);
 }
 
 absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd) {

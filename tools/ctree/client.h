@@ -44,6 +44,10 @@ std::string EnumLabel(const std::string& name, const std::string& prefix);
 // Deadline for client calls (--deadline-ms, default 30000).
 int ClientDeadline(Args& a);
 
+// An OpenAI-compatible endpoint's API key: the contents of --api-key-file FILE (trimmed; an
+// empty file is an error), else $OPENAI_API_KEY, else "" (local servers need none).
+absl::StatusOr<std::string> ApiKeyFromFlags(Args& a);
+
 // The one positional argument of `ctree <cmd> DECISION`; InvalidArgument naming the usage.
 absl::StatusOr<std::string> OneId(Args& a, const std::string& cmd);
 

@@ -13,6 +13,8 @@
 #include "common/sim/task.h"
 #include "common/sim/variation.h"
 #include "common/util/status_macros.h"
+#include "common/vlm/chat_client.h"
+#include "tools/ctree/client.h"
 #include "tools/ctree/command.h"
 
 namespace concepttree::cli {
@@ -27,7 +29,7 @@ constexpr char kUsage[] =
     "                        [--standardize-inputs] [--input-dim 512] [--weight-decay W] [--label-smoothing 0]\n"
     "                        [--decision-concepts choose|held-out|in-sample]\n"
     "                        [--lambdas 0,0.05,0.1,0.2,0.5,1] [--augment 0] [--feature-cache DIR | --no-feature-cache]\n"
-    "                        [--no-progress]\n"
+    "                        [--vlm-policy-endpoint URL --vlm-policy-model M [--api-key-file F]] [--no-progress]\n"
     "\n"
     "Runs the paper's experiments on the simulated kitchen: per task 5 training episodes and the\n"
     "paper's held-out test episodes (10 / 10 / 10 / 5), the expert skill executed after every\n"
@@ -74,6 +76,10 @@ constexpr char kUsage[] =
     "  --augment K         K colour-jittered, shifted copies of every training frame for the concept layer\n"
     "  --feature-cache DIR encoded features kept between runs, keyed by encoder version and frame\n"
     "                      content (default $XDG_CACHE_HOME/concepttree/features or ~/.cache/...)\n"
+    "  --vlm-policy-endpoint URL --vlm-policy-model M  also run the VLM-policy baseline: an\n"
+    "                      OpenAI-compatible chat endpoint names the next skill from each test decision\n"
+    "                      frame (with history, the previous one too); the key from OPENAI_API_KEY or\n"
+    "                      --api-key-file. Without it the baseline is reported as not run.\n"
     "  --test-split train  test on held-out episodes of the training distribution (simulator seeds\n"
     "                      1000..) instead of the test split's unseen variation: a diagnostic\n";
 
@@ -211,6 +217,16 @@ absl::Status Experiment(Args& a) {
     cmd.push_back("--lambdas " + list);
   }
   RETURN_IF_ERROR(double_flag("label-smoothing", &o.label_smoothing, 0.0, 0.5));
+  o.vlm_policy.endpoint = a.Get("vlm-policy-endpoint", "");
+  o.vlm_policy.model = a.Get("vlm-policy-model", "");
+  if (!o.vlm_policy.endpoint.empty()) {
+    RETURN_IF_ERROR(vlm::ValidateBaseUrl(o.vlm_policy.endpoint));
+    if (o.vlm_policy.model.empty()) return absl::InvalidArgumentError("--vlm-policy-endpoint needs --vlm-policy-model");
+    ASSIGN_OR_RETURN(o.vlm_policy.api_key, ApiKeyFromFlags(a));
+    cmd.push_back(absl::StrCat("--vlm-policy-endpoint ", o.vlm_policy.endpoint, " --vlm-policy-model ", o.vlm_policy.model));
+  } else if (!o.vlm_policy.model.empty()) {
+    return absl::InvalidArgumentError("--vlm-policy-model needs --vlm-policy-endpoint");
+  }
   RETURN_IF_ERROR(a.CheckAllUsed());
   cmd.push_back("--out " + out);
   o.progress = !no_progress;

@@ -22,17 +22,6 @@ namespace {
 using services::Call;
 using services::MakeChannel;
 
-absl::StatusOr<std::string> ApiKey(const std::string& file) {
-  if (!file.empty()) {
-    ASSIGN_OR_RETURN(std::string key, util::ReadFile(file));
-    key = std::string(absl::StripAsciiWhitespace(key));
-    if (key.empty()) return absl::InvalidArgumentError(absl::StrCat("--api-key-file ", file, " is empty"));
-    return key;
-  }
-  const char* env = std::getenv("OPENAI_API_KEY");
-  return std::string(env == nullptr ? "" : env);  // local servers need none
-}
-
 void Progress(const v1::LabelingJob& j) {
   const int total = j.windows_total();
   const int done = j.windows_labelled() + j.windows_failed();
@@ -70,7 +59,7 @@ absl::Status Label(Args& a) {
   ASSIGN_OR_RETURN(std::string model, a.Required("model"));
   req.mutable_endpoint()->set_base_url(endpoint);
   req.mutable_endpoint()->set_model(model);
-  ASSIGN_OR_RETURN(std::string key, ApiKey(a.Get("api-key-file", "")));
+  ASSIGN_OR_RETURN(std::string key, ApiKeyFromFlags(a));
   req.mutable_endpoint()->set_api_key(key);
   ASSIGN_OR_RETURN(int timeout, a.Int("timeout-ms", 0));
   req.mutable_endpoint()->set_timeout_ms(timeout);
