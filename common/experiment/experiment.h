@@ -44,6 +44,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/experiment/data.h"
+#include "common/experiment/gating.h"
 #include "common/experiment/methods.h"
 #include "common/experiment/vlm_policy_method.h"
 #include "common/tree/tree_model.h"
@@ -228,6 +229,7 @@ struct ExperimentResults {
   std::vector<ImportanceResult> importance;
   std::vector<ConceptAccuracyResult> concept_accuracy;
   std::vector<InterventionResult> interventions;
+  std::vector<GatingResult> gating;  // ConceptTree's test decisions' uncertainty (gating.h)
   // Diagnostic (not in the paper): a tree (main depth) fit on the VLM labels themselves and
   // evaluated on the ground-truth concepts of the test decision frames, i.e. ConceptTree with
   // perfect perception; method "oracle perception".

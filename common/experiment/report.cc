@@ -490,6 +490,7 @@ std::string ReportMarkdown(const ExperimentResults& r, const std::vector<std::st
   AblationsSection(r, &md);
   InterpretabilitySection(r, &md);
   InterventionsSection(r, &md);
+  GatingSection(r, &md);
   DiagnosticsSection(r, notes, &md);
   return md;
 }

@@ -47,4 +47,8 @@ std::string PaperNum(const PaperValue& p, int decimals = 2);
 // "a / b = x.y%", "—" when b is 0.
 std::string Frac(int a, int b);
 
+// Uncertainty gating (report_gating.cc): report.md §4.1 and results.json's "gating".
+void GatingSection(const ExperimentResults& r, std::string* out);
+json GatingJson(const ExperimentResults& r);
+
 }  // namespace concepttree::experiment::report

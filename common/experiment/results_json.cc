@@ -290,6 +290,7 @@ std::string ResultsJson(const ExperimentResults& r) {
   j["ablations"] = AblationsJson(r);
   j["interpretability"] = InterpretabilityJson(r);
   j["interventions"] = InterventionsJson(r);
+  j["gating"] = GatingJson(r);
   j["diagnostics"] = DiagnosticsJson(r);
   return j.dump(1);
 }

@@ -64,6 +64,10 @@ void FileSeed(const ExperimentResults& part, int s, ExperimentResults* res) {
     r.fix_rate.insert(r.fix_rate.end(), x.fix_rate.begin(), x.fix_rate.end());
     r.cases.insert(r.cases.end(), x.cases.begin(), x.cases.end());
   }
+  for (const GatingResult& x : part.gating) {
+    GatingResult& r = FindOrAdd(res->gating, GatingResult{.task = x.task, .history = x.history});
+    r.decisions.insert(r.decisions.end(), x.decisions.begin(), x.decisions.end());
+  }
   for (const auto& [task, tree] : part.trees) res->trees.emplace(task, tree);
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include "absl/strings/str_cat.h"
@@ -261,6 +262,19 @@ absl::Status SeedStudy::MainTrees(const ConceptOutputs& main) {
     ivr.counterfactual_edits += iv.counterfactual_edits;
     if (iv.errors > 0) ivr.fix_rate.push_back(static_cast<double>(iv.fixed) / iv.errors);
     for (auto& c : iv.cases) ivr.cases.emplace_back(s_, std::move(c));
+
+    GatingResult& g = FindOrAdd(res_->gating, GatingResult{.task = task_, .history = history});
+    size_t row = 0;
+    for (const metrics::EpisodeResult& ep : t.eval.episodes) {
+      for (size_t k = 0; k < ep.predicted.size(); ++k, ++row) {
+        const tree::DecisionPath& path = t.paths[row];
+        GatedDecision gd;
+        gd.margin = path.steps.empty() ? std::numeric_limits<double>::infinity() : path.min_margin;
+        for (const tree::PathStep& st : path.steps) gd.confidence = std::min(gd.confidence, std::max(st.value, 1 - st.value));
+        gd.wrong = ep.predicted[k] != ep.expected[k];
+        g.decisions.push_back(gd);
+      }
+    }
 
     if (history) PathConceptStats(data_, t, s_, acc_);
     if (s_ == 0 && history) res_->trees[task_] = t.model;

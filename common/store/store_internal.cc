@@ -1,6 +1,7 @@
 #include "common/store/store_internal.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/model/path_confidence.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::store::internal {
@@ -68,6 +69,7 @@ absl::StatusOr<v1::Decision> DecisionFromRow(const Statement& q) {
   RETURN_IF_ERROR(ParseBlob(q.ColumnBlob(8), d.mutable_path(), what + " path"));
   d.set_skill(q.ColumnText(9));
   d.set_min_margin(q.ColumnDouble(10));
+  d.set_path_confidence(model::PathConfidence(d.path()));
   SetTime(q.ColumnInt64(11), d.mutable_time());
   d.set_expected_skill(q.ColumnText(12));
   d.set_intervened(q.ColumnBool(13));

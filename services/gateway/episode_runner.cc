@@ -239,6 +239,12 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   if (!d.ok()) return absl::Status(d.status().code(), absl::StrCat("policy decision failed: ", d.status().message()));
   out->set_decision_id(d->decision_id());
   out->set_predicted_skill(d->skill());
+  out->set_min_margin(d->min_margin());
+  out->set_path_confidence(d->path_confidence());
+  const v1::UncertaintyGate& gate = e_->request.gate();
+  const bool below_margin = gate.min_margin() > 0 && d->path().steps_size() > 0 && d->min_margin() < gate.min_margin();
+  const bool below_confidence = gate.min_confidence() > 0 && d->path_confidence() < gate.min_confidence();
+  out->set_gated(below_margin || below_confidence);
   std::lock_guard<std::mutex> lock(state_->mu);
   if (e_->report.model_version().empty()) e_->report.set_model_version(d->model_version());
   v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_DECISION, out->step(),

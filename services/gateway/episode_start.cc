@@ -59,6 +59,19 @@ absl::Status CheckRequest(const v1::RunEpisodeRequest& req) {
   if (!req.episode_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("episode_id", req.episode_id()));
   RETURN_IF_ERROR(util::CheckIdentifier("robot_id", req.robot_id()));
   if (!req.camera_id().empty()) RETURN_IF_ERROR(util::CheckIdentifier("camera_id", req.camera_id()));
+  if (req.has_gate()) {
+    const v1::UncertaintyGate& g = req.gate();
+    if (!(g.min_margin() >= 0 && g.min_margin() <= 1))
+      return absl::InvalidArgumentError(absl::StrCat("gate.min_margin is ", g.min_margin(), "; it must be in [0, 1]"));
+    if (!(g.min_confidence() == 0 || (g.min_confidence() >= 0.5 && g.min_confidence() <= 1)))
+      return absl::InvalidArgumentError(
+          absl::StrCat("gate.min_confidence is ", g.min_confidence(), "; it must be 0 (not checked) or in [0.5, 1]"));
+    const bool gates = g.min_margin() > 0 || g.min_confidence() > 0;
+    if (gates && req.mode() != v1::EPISODE_MODE_SUPERVISED && req.mode() != v1::EPISODE_MODE_AUTONOMOUS &&
+        req.mode() != v1::EPISODE_MODE_UNSPECIFIED)
+      return absl::InvalidArgumentError("gate is for supervised and autonomous episodes (evaluation and record mode "
+                                        "run the expert sequence)");
+  }
   return absl::OkStatus();
 }
 

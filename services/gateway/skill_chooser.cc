@@ -71,9 +71,13 @@ class SupervisedChooser : public SkillChooser {
     e_->verdict_skill.reset();
     e_->verdict_overridden = false;
     e_->phase = RunnerPhase::kAwaitingVerdict;
+    const std::string why =
+        out.gated() ? absl::StrCat(" (below the uncertainty gate: min margin ", out.min_margin(), ", path confidence ",
+                                   out.path_confidence(), ")")
+                    : "";
     v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_AWAITING_APPROVAL, out.step(),
-                                           absl::StrCat("predicted '", out.predicted_skill(),
-                                                        "'; Approve, Override or Step"));
+                                           absl::StrCat("predicted '", out.predicted_skill(), "'", why,
+                                                        "; Approve, Override or Step"));
     ev.set_skill(out.predicted_skill());
     ev.set_decision_id(out.decision_id());
     state_->EmitLocked(std::move(ev));
@@ -106,9 +110,28 @@ class SupervisedChooser : public SkillChooser {
   std::function<bool()> client_gone_;
 };
 
+// Uncertainty gating (RunEpisodeRequest.gate): a decision the runner marked gated goes to the
+// operator as in supervised mode; the others run as in autonomous mode.
+class GatedChooser : public SkillChooser {
+ public:
+  explicit GatedChooser(std::unique_ptr<SkillChooser> operator_chooser) : operator_(std::move(operator_chooser)) {}
+  absl::StatusOr<std::string> Choose(const std::string& expected, v1::StepOutcome* out) override {
+    if (out->gated()) return operator_->Choose(expected, out);
+    return out->predicted_skill();
+  }
+
+ private:
+  std::unique_ptr<SkillChooser> operator_;
+};
+
+bool Gates(const v1::UncertaintyGate& g) { return g.min_margin() > 0 || g.min_confidence() > 0; }
+
 }  // namespace
 
 std::unique_ptr<SkillChooser> MakeSkillChooser(GatewayState* state, Episode* e, std::function<bool()> client_gone) {
+  const bool gated_mode = e->mode == v1::EPISODE_MODE_SUPERVISED || e->mode == v1::EPISODE_MODE_AUTONOMOUS;
+  if (gated_mode && Gates(e->request.gate()))
+    return std::make_unique<GatedChooser>(std::make_unique<SupervisedChooser>(state, e, std::move(client_gone)));
   switch (e->mode) {
     case v1::EPISODE_MODE_EVALUATION: return std::make_unique<EvaluationChooser>(state, e);
     case v1::EPISODE_MODE_SUPERVISED: return std::make_unique<SupervisedChooser>(state, e, std::move(client_gone));

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "common/model/path_confidence.h"
 #include "common/tree/counterfactual.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/export.h"
@@ -93,6 +94,7 @@ void FillDecision(const pipeline::PolicyDecision& pd, const pipeline::ConceptTre
     sp->set_probability(pd.leaf_distribution[k]);
   }
   out->set_min_margin(pd.steps.empty() ? 0.0 : pd.path.min_margin);
+  out->set_path_confidence(model::PathConfidence(out->path()));
 }
 
 absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Build(const v1::GetModelResponse& m) {

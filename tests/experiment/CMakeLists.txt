@@ -9,3 +9,4 @@ endif()
 ct_add_test(NAME feature_cache_test SOURCES feature_cache_test.cc LIBS ct_experiment LABELS "unit")
 ct_add_test(NAME experiment_vlm_policy_test SOURCES vlm_policy_test.cc
   LIBS ct_experiment ct_image ct_util PkgConfig::CPPHTTPLIB nlohmann_json::nlohmann_json absl::strings LABELS "unit")
+ct_add_test(NAME experiment_gating_test SOURCES gating_test.cc LIBS ct_experiment LABELS "unit")

@@ -455,6 +455,15 @@ TEST(RunExperiment, TinyEndToEnd) {
   ASSERT_TRUE(md.ok());
   EXPECT_THAT(*md, HasSubstr("Completion rate (Table 1 analogue)"));
   EXPECT_THAT(*md, HasSubstr("(84.57 ± 4.64)"));
+  // Every ConceptTree test decision enters the gating curve; the VLM policy is not run.
+  ASSERT_EQ(j["gating"].size(), 2u);
+  for (const auto& g : j["gating"]) {
+    EXPECT_EQ(g["decisions"], 14);  // 2 test episodes x 7 steps, 1 seed
+    EXPECT_EQ(g["margin"]["curve_bound_sent_caught"].back()[1].get<double>() <= 1.0, true);
+  }
+  EXPECT_THAT(*md, HasSubstr("### 4.1 Uncertainty gating"));
+  EXPECT_THAT(*md, HasSubstr("| VLM Policy | not run"));
+  EXPECT_TRUE(j["vlm_policy"].empty());
 }
 
 }  // namespace

@@ -271,6 +271,54 @@ TEST(GatewayCore, SupervisedWaitsForApprovalAndStoresTheOverride) {
   EXPECT_EQ(cmds[1].skill(), "close(box)");
 }
 
+// Uncertainty gating: in an autonomous episode only the decision below the bound waits for the
+// operator; the confident ones run at once. Bounds outside their ranges are refused.
+TEST(GatewayCore, TheUncertaintyGateSendsOnlyUncertainDecisionsToTheOperator) {
+  FakePeers peers;
+  peers.decorate = [](int step, v1::Decision* d) {
+    v1::PathStep* s = d->mutable_path()->add_steps();
+    s->set_value(step == 1 ? 0.62 : 0.97);
+    s->set_threshold(0.5);
+    d->set_min_margin(std::abs(s->value() - 0.5));
+    d->set_path_confidence(std::max(s->value(), 1 - s->value()));
+  };
+  GatewayCore core(FastOptions(), peers.Make());
+  FakeController ctl(&core, "r1", kSkills);
+  auto req = Request(v1::EPISODE_MODE_AUTONOMOUS, 3);
+  req.set_episode_id("gated-1");
+  req.mutable_gate()->set_min_confidence(0.8);
+  absl::StatusOr<v1::EpisodeReport> report;
+  std::thread runner([&] { report = core.RunEpisode(req, nullptr); });
+  ASSERT_TRUE(WaitFor([&] { return PhaseOf(core, "gated-1") == RunnerPhase::kAwaitingVerdict; }));
+  EXPECT_EQ(ctl.link()->Commands().size(), 1u) << "step 0 (confidence 0.97) ran without waiting";
+  EXPECT_EQ(peers.Predictions(), 2u);
+  v1::ApproveRequest ap;
+  ap.set_episode_id("gated-1");
+  ap.set_decision_id("d-2");
+  ap.set_operator_id("alice");
+  absl::StatusOr<v1::ApproveResponse> a;
+  ASSERT_TRUE(WaitFor([&] { return (a = core.Approve(ap)).ok(); })) << a.status();
+  runner.join();
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->steps_size(), 3);
+  EXPECT_FALSE(report->steps(0).gated());
+  EXPECT_TRUE(report->steps(1).gated());
+  EXPECT_FALSE(report->steps(2).gated());
+  EXPECT_NEAR(report->steps(1).path_confidence(), 0.62, 1e-12);
+  EXPECT_NEAR(report->steps(1).min_margin(), 0.12, 1e-12);
+  EXPECT_EQ(ctl.link()->Commands().size(), 3u);
+
+  auto refused = [&](v1::EpisodeMode mode, double margin, double confidence) {
+    auto r = Request(mode, 1);
+    r.mutable_gate()->set_min_margin(margin);
+    r.mutable_gate()->set_min_confidence(confidence);
+    return std::string(core.RunEpisode(r, nullptr).status().message());
+  };
+  EXPECT_THAT(refused(v1::EPISODE_MODE_AUTONOMOUS, 0, 0.3), HasSubstr("gate.min_confidence is 0.3"));
+  EXPECT_THAT(refused(v1::EPISODE_MODE_AUTONOMOUS, -1, 0), HasSubstr("gate.min_margin is -1"));
+  EXPECT_THAT(refused(v1::EPISODE_MODE_EVALUATION, 0.1, 0), HasSubstr("gate is for supervised and autonomous"));
+}
+
 TEST(GatewayCore, DeadlineCancelsOnTheStream) {
   FakePeers peers;
   GatewayCore core(FastOptions(), peers.Make());

@@ -45,6 +45,7 @@ struct FakePeers {
   std::vector<v1::EpisodeReport> stored_reports;   // what put_report received
   std::vector<v1::PredictRequest> predictions;
   std::function<std::string(int step)> predict_skill;  // the policy's answer per step
+  std::function<void(int step, v1::Decision*)> decorate;  // e.g. the decision's margin and confidence
   int frame_age_ms = 0;                                // how old the latest frame is
   std::atomic<bool> store_down{false};                 // put_command answers UNAVAILABLE
   std::atomic<int> unstored_polls{0};                  // polls that see the frame not stored yet
@@ -104,6 +105,7 @@ struct FakePeers {
       d.set_model_version("t-1");
       d.set_skill(predict_skill(q.step()));
       d.set_frame_id(q.frame().frame_id());
+      if (decorate) decorate(q.step(), &d);
       return d;
     };
     p.put_override = [this](const v1::Override& o) -> absl::StatusOr<v1::Override> {

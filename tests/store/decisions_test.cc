@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "common/model/path_confidence.h"
 #include "common/store/store.h"
 #include "gmock/gmock.h"
 #include "google/protobuf/util/message_differencer.h"
@@ -35,6 +36,7 @@ TEST_P(StoreTest, DecisionsRoundTripEveryField) {
   auto* p2 = d.add_leaf_distribution();
   p2->set_skill("close(fridge)");
   p2->set_probability(0.25);
+  d.set_path_confidence(model::PathConfidence(d.path()));  // as the policy writes it
   auto put = store_->PutDecision(d);
   ASSERT_OK(put);
   EXPECT_TRUE(MessageDifferencer::Equals(*put, d));
@@ -261,6 +263,7 @@ TEST_P(StoreTest, AuditFiltersEachField) {
   ASSERT_EQ(got.size(), 1u);
   v1::Decision want = ds[2];
   want.set_intervened(true);
+  want.set_path_confidence(model::PathConfidence(want.path()));  // derived from the stored path
   EXPECT_TRUE(MessageDifferencer::Equals(got[0], want)) << got[0].DebugString();
 
   auto noop = [](const store::AuditPage&) { return absl::OkStatus(); };

@@ -38,7 +38,7 @@ void PrintReport(const v1::EpisodeReport& r) {
   for (const auto& s : r.steps())
     std::printf("%-4d %-30s %-30s %-30s %-10s %s%s%s\n", s.step(), s.predicted_skill().c_str(),
                 s.expected_skill().c_str(), s.executed_skill().c_str(), StateName(s.command_state()).c_str(),
-                s.decision_id().c_str(), s.overridden() ? "  [override]" : "",
+                s.decision_id().c_str(), s.overridden() ? "  [override]" : (s.gated() ? "  [gated]" : ""),
                 s.reason().empty() ? "" : ("  " + s.reason()).c_str());
   if (r.mode() == v1::EPISODE_MODE_EVALUATION)
     std::printf("completed: %s   completion rate: %.3f   end: %s\n", r.completed() ? "yes" : "no", r.completion_rate(),
@@ -60,6 +60,12 @@ absl::Status Run(Args& a) {
   ASSIGN_OR_RETURN(int max_steps, a.Int("max-steps", 0));
   req.set_max_steps(max_steps);
   ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 600));
+  ASSIGN_OR_RETURN(const double gate_margin, a.Double("gate-margin", 0));
+  ASSIGN_OR_RETURN(const double gate_confidence, a.Double("gate-confidence", 0));
+  if (gate_margin != 0 || gate_confidence != 0) {  // the gateway checks the ranges
+    req.mutable_gate()->set_min_margin(gate_margin);
+    req.mutable_gate()->set_min_confidence(gate_confidence);
+  }
   RETURN_IF_ERROR(a.CheckAllUsed());
   auto stub = v1::GatewayService::NewStub(MakeChannel(addr.gateway));
   ASSIGN_OR_RETURN(v1::RunEpisodeResponse r,
@@ -290,6 +296,10 @@ std::vector<Command> GatewayCommands() {
       {"episode", "run", "run an episode on a robot through the gateway",
        std::string("usage: ctree episode run --task T [--robot panda-sim] [--mode evaluation|autonomous|supervised|record]\n"
                    "                         [--episode-id ID] [--split train] [--max-steps N] [--timeout 600]\n"
+                   "                         [--gate-margin M] [--gate-confidence C]\n"
+                   "  --gate-margin M, --gate-confidence C  uncertainty gating (supervised / autonomous): a\n"
+                   "            decision whose path margin is below M or path confidence below C waits for\n"
+                   "            the operator (approve / override / step); the others run without waiting\n"
                    "  --split   the stored episode's split (record mode: 'train' makes it training data)\n") + kAddr,
        {}, Run},
       {"episode", "report", "the report of a running or finished episode",
