@@ -48,7 +48,7 @@ if [[ ${CT_DEMO_NO_BUILD:-0} != 1 ]]; then
   scripts/setup.sh
   cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build "$build" --target ctree store_service concept_service policy_service ingest_service \
-    trainer_service gateway_service sim_controller
+    trainer_service gateway_service sim_controller console_service
 fi
 
 ctree=$build/bin/ctree
@@ -58,9 +58,11 @@ mkdir -p "$out/report"
 # Ports from a base that is unlikely to clash with a stack already running on the defaults.
 base=${CT_DEMO_BASE_PORT:-51051}
 sim_pid=""
+console_pid=""
 cleanup() {
   set +e
   [[ -n $sim_pid ]] && kill "$sim_pid" 2>/dev/null && wait "$sim_pid" 2>/dev/null
+  [[ -n $console_pid ]] && kill "$console_pid" 2>/dev/null && wait "$console_pid" 2>/dev/null
   $ctree stack down --data "$data" >/dev/null 2>&1
 }
 trap cleanup EXIT
@@ -78,6 +80,11 @@ wait_robot() {
 echo "== starting the stack"
 $ctree stack up --data "$data" --base-port "$base"
 A=(--data "$data")
+# The operator console (docs/CONSOLE.md): the robots, the running episode's decisions and the audit.
+"$build"/bin/console_service --listen "127.0.0.1:$((base + 9))" --gateway "127.0.0.1:$((base + 5))" \
+  --store "127.0.0.1:$((base + 3))" --policy "127.0.0.1:$((base + 2))" --insecure > "$data/logs/console.log" 2>&1 &
+console_pid=$!
+echo "== the operator console: open http://127.0.0.1:$((base + 9))/ in a browser while the demo runs"
 
 printf '%-14s %-8s %-10s %-10s %s\n' task history cr_mean cr_std episodes > "$out/report/completion_rates.txt"
 for task in "${tasks[@]}"; do

@@ -25,6 +25,8 @@ PACKAGES=(
   python3-torch python3-torchvision
   # rendering decision trees to SVG/PNG (optional at run time)
   graphviz
+  # the operator console's browser test (tests/console: headless chromium through chromedriver)
+  chromium chromium-driver
 )
 
 if [[ $(id -u) -eq 0 ]]; then

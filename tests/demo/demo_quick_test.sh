@@ -11,14 +11,14 @@ extra=()
 [[ -n $onnx ]] && extra=(--encoder-onnx "$onnx")
 tmp="$(mktemp -d /tmp/ct_demo_test_XXXXXX)"
 trap 'rm -rf "$tmp"' EXIT
-# Six consecutive free loopback ports (other tests pick random free ports too).
+# Ten consecutive free loopback ports: the services, the simulated VLM (+7) and the console (+9).
 base=$("$python" - <<'PY'
 import random, socket
 for _ in range(200):
     b = random.randrange(20000, 32000)  # below the kernel's ephemeral range (32768-60999)
     socks = []
     try:
-        for p in range(b, b + 6):
+        for p in range(b, b + 10):
             s = socket.socket(); s.bind(("127.0.0.1", p)); socks.append(s)
         print(b); break
     except OSError:
@@ -34,7 +34,9 @@ if ! CT_DEMO_NO_BUILD=1 CT_DEMO_BUILD_DIR="$bin" CT_DEMO_BASE_PORT="$base" \
   echo "demo.sh --quick failed"
   exit 1
 fi
-echo "demo.sh --quick: $(( $(date +%s) - start )) s (ports $base..$((base + 5)))"
+echo "demo.sh --quick: $(( $(date +%s) - start )) s (ports $base..$((base + 9)))"
+grep -q "operator console: open http://127.0.0.1:$((base + 9))/" "$tmp/log" || { echo "no console URL in the demo's output"; exit 1; }
+grep -q '"event":"listening"' "$tmp/demo/var/logs/console.log" || { echo "the console did not listen"; cat "$tmp/demo/var/logs/console.log"; exit 1; }
 r="$tmp/demo/report"
 for f in completion_rates.txt heat-bread.tree.txt heat-bread-eval-1.txt heat-bread-eval-1.decisions.txt \
          heat-bread-eval-1.commands.txt heat-bread-train-1.txt heat-bread.training.txt heat-bread.diagnosis.txt \
