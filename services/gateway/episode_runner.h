@@ -74,6 +74,8 @@ class EpisodeRunner {
   // The command written to the store ahead of sending (PENDING), with the same retries as
   // StoreCommand; OK when the gateway runs without a store (put_command unset).
   absl::Status RecordAhead(const v1::CommandResult& c);
+  // Stores GatewayState::unstored_commands, oldest first; the first failure, the rest kept.
+  absl::Status FlushUnstoredCommands();
   // Writes c's PENDING record with `lock` released; true when c may be sent, else c is
   // finalized REJECTED (no record, a stop, a reconnect) or already final. mu held on entry and exit.
   bool RecordAheadLocked(std::unique_lock<std::mutex>& lock, CommandRecord* c);

@@ -241,6 +241,9 @@ v1::EpisodeReport EpisodeRunner::Finish(const EpisodeOutcome& outcome) {
                            {"steps", e->report.steps_size()}, {"completed", e->report.completed()},
                            {"completion_rate", e->report.completion_rate()}}));
   }
+  // The episode's last rows in before its report: a store that is back within ~10 s catches up.
+  for (int i = 0; i < 20 && state_->peers.put_command && !FlushUnstoredCommands().ok(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
   StoreReport();
   std::lock_guard<std::mutex> lock(state_->mu);
   return e_->report;
@@ -248,7 +251,26 @@ v1::EpisodeReport EpisodeRunner::Finish(const EpisodeOutcome& outcome) {
 
 absl::Status EpisodeRunner::RecordAhead(const v1::CommandResult& c) {
   if (!state_->peers.put_command) return absl::OkStatus();
+  if (absl::Status s = FlushUnstoredCommands(); !s.ok())
+    return absl::Status(s.code(), absl::StrCat("an earlier command's final state is not stored yet: ", s.message()));
   return PersistWithRetries<v1::CommandResult>([&] { return state_->peers.put_command(c); });
+}
+
+absl::Status EpisodeRunner::FlushUnstoredCommands() {
+  while (true) {
+    v1::CommandResult next;
+    {
+      std::lock_guard<std::mutex> lock(state_->mu);
+      if (state_->unstored_commands.empty()) return absl::OkStatus();
+      next = state_->unstored_commands.front();
+    }
+    const absl::Status s = PersistWithRetries<v1::CommandResult>([&] { return state_->peers.put_command(next); });
+    if (!s.ok()) return s;
+    std::lock_guard<std::mutex> lock(state_->mu);
+    if (!state_->unstored_commands.empty() && state_->unstored_commands.front().command_id() == next.command_id())
+      state_->unstored_commands.pop_front();
+    state_->Log(LogFields({{"event", "command_stored_late"}, {"command_id", next.command_id()}}));
+  }
 }
 
 void EpisodeRunner::StoreCommand(const v1::CommandResult& c) {
@@ -259,6 +281,8 @@ void EpisodeRunner::StoreCommand(const v1::CommandResult& c) {
   state_->Log(LogFields({{"event", "command_not_stored"}, {"command_id", c.command_id()}, {"episode_id", e_->id},
                          {"error", std::string(last.message())}}));
   std::lock_guard<std::mutex> lock(state_->mu);
+  state_->unstored_commands.push_back(c);  // retried before the next command is sent
+  if (state_->unstored_commands.size() > GatewayState::kMaxUnstoredCommands) state_->unstored_commands.pop_front();
   v1::EpisodeEvent ev = state_->EventFor(*e_, v1::EPISODE_EVENT_STORE_ERROR, c.step(),
                                          absl::StrCat("command ", c.command_id(), " not stored: ", last.ToString()));
   ev.set_command_id(c.command_id());

@@ -265,8 +265,10 @@ absl::StatusOr<int> GatewayCore::ReconcileUnresolvedCommands() {
     }
     const v1::CommandState was = c.state();
     c.set_state(v1::COMMAND_STATE_ABORTED);
-    c.set_reason(absl::StrCat("the gateway restarted before this command ended (it was ", v1::CommandState_Name(was),
-                              "); it is not resent, and the controller stopped it when its session ended"));
+    c.set_reason(absl::StrCat("the gateway restarted before this command's end was stored (it was ",
+                              v1::CommandState_Name(was),
+                              "); it is not resent; had it still been running, the controller stopped it when its "
+                              "session ended"));
     *c.mutable_ended() = NowTimestamp();
     auto put = state_.peers.put_command(c);
     if (!put.ok()) return put.status();

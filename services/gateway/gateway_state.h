@@ -121,6 +121,11 @@ class GatewayState {
   std::deque<std::string> episode_order;                     // for eviction of old reports
   int watchers = 0;                                          // WatchEpisode streams open
   static constexpr int kMaxWatchers = 64;
+  // Command rows (final states) the store did not take when they happened, oldest first: they
+  // go in before the next command's PENDING record, and no command is sent while they cannot
+  // (EpisodeRunner::RecordAhead), so a store that comes back catches up before anything moves.
+  std::deque<v1::CommandResult> unstored_commands;
+  static constexpr size_t kMaxUnstoredCommands = 10000;
 
  private:
   std::function<GatewayClock::time_point()> clock_;

@@ -123,7 +123,7 @@ TEST(GatewayProcess, ARestartedGatewayReconcilesTheCommandsItsPredecessorLeftOpe
   EXPECT_EQ(listed.commands(0).state(), v1::COMMAND_STATE_SUCCEEDED) << "an ended command never changes";
   for (int i = 1; i < 3; ++i) {
     EXPECT_EQ(listed.commands(i).state(), v1::COMMAND_STATE_ABORTED) << listed.commands(i).command_id();
-    EXPECT_THAT(listed.commands(i).reason(), HasSubstr("the gateway restarted before this command ended"));
+    EXPECT_THAT(listed.commands(i).reason(), HasSubstr("the gateway restarted before this command's end was stored"));
     EXPECT_THAT(listed.commands(i).reason(), HasSubstr("it is not resent"));
     EXPECT_TRUE(listed.commands(i).has_ended());
   }

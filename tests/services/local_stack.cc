@@ -97,7 +97,10 @@ absl::Status LocalStack::Launch(const std::string& name) {
   if (entry == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown service ", name));
   const std::string bin = BinaryDir() + "/" + entry->binary;
   if (!std::filesystem::exists(bin)) return absl::NotFoundError(absl::StrCat(bin, " is not built"));
-  std::vector<std::string> args = {bin, "--listen", "127.0.0.1:0"};
+  // A restart listens where the service was, so its peers find it again.
+  const auto known = addresses_.find(name);
+  const std::string listen = known != addresses_.end() && !known->second.empty() ? known->second : "127.0.0.1:0";
+  std::vector<std::string> args = {bin, "--listen", listen};
   if (tls_dir_.empty()) {
     args.push_back("--insecure");
   } else {

@@ -44,8 +44,8 @@ class LocalStack {
   void Stop(const std::string& service);
   // SIGKILL, no grace: what a crash or `kill -9` does.
   void Kill(const std::string& service);
-  // Starts a stopped or killed service again with the same arguments and data; it gets a new
-  // port (Address() follows it).
+  // Starts a stopped or killed service again with the same arguments, data and address (its
+  // peers keep theirs); UNAVAILABLE when it cannot listen there again.
   absl::Status Restart(const std::string& service);
 
  private:
