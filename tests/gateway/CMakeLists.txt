@@ -14,7 +14,10 @@ if(TARGET ct_store AND TARGET ct_sim)
   # kill -9 of every service in turn during closed-loop episodes (CT_KILL_HARNESS_KILLS, default 12).
   ct_add_test(NAME kill_harness_test SOURCES kill_harness_test.cc
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service;fault")
-  foreach(t gateway_closed_loop_test gateway_tls_test kill_harness_test)
+  # N robots at a camera rate for a fixed time (CT_LOAD_ROBOTS, CT_LOAD_SECONDS, CT_LOAD_FPS).
+  ct_add_test(NAME load_test SOURCES load_test.cc
+    LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service;load")
+  foreach(t gateway_closed_loop_test gateway_tls_test kill_harness_test load_test)
     if(TARGET ${t})
       # The tests run these binaries from ${CMAKE_BINARY_DIR}/bin.
       foreach(bin gateway_service sim_controller store_service ingest_service concept_service policy_service

@@ -256,13 +256,13 @@ class ClosedLoop : public ::testing::Test {
   }
 
   static void StartController(const std::string& robot, const std::string& fault, int fault_step,
-                              const std::string& encoding = "raw") {
+                              const std::string& encoding = "raw", const std::string& fps = "100") {
     const std::string log = stack_->data_dir() + "/sim_controller_" + robot + ".log";
     // Resting frames only every 4 s: the decision frame is then the one the cell reports
     // (frame 0 of the window), whose pixels the model was trained on.
     sims_->push_back(Spawn({testing::BinaryDir() + "/sim_controller", "--gateway", stack_->Address("gateway"),
                             "--ingest", stack_->Address("ingest"), "--robot", robot, "--task", kTask, "--seed",
-                            std::to_string(kSeed), "--split", "test", "--fps", "100", "--idle_fps", "0.25",
+                            std::to_string(kSeed), "--split", "test", "--fps", fps, "--idle_fps", "0.25",
                             "--encoding", encoding, "--heartbeat_ms", "500", "--fault", fault, "--fault_step",
                             std::to_string(fault_step), "--store", stack_->Address("store"), "--vlm_listen",
                             "127.0.0.1:0", "--tls_dir", *tls_dir_},

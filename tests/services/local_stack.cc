@@ -128,6 +128,11 @@ absl::Status LocalStack::Launch(const std::string& name) {
   return absl::OkStatus();
 }
 
+int LocalStack::Pid(const std::string& name) const {
+  const auto it = pids_.find(name);
+  return it == pids_.end() ? 0 : it->second;
+}
+
 void LocalStack::Kill(const std::string& name) {
   auto it = pids_.find(name);
   if (it == pids_.end() || it->second <= 0) return;

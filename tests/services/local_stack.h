@@ -40,6 +40,8 @@ class LocalStack {
   const std::string& data_dir() const { return data_dir_; }
   // Whether the process of a service is still running.
   bool Running(const std::string& service) const;
+  // Its process id (0 when stopped).
+  int Pid(const std::string& service) const;
   std::string Log(const std::string& service) const;
   void Stop(const std::string& service);
   // SIGKILL, no grace: what a crash or `kill -9` does.
