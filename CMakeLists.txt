@@ -91,7 +91,9 @@ endif()
 # ct_add_test(NAME name SOURCES a.cc ... LIBS lib ... [LABELS l ...] [FIXTURES f ...])
 # FIXTURES: CTest fixtures (set up by another test) that every test case requires.
 function(ct_add_test)
-  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
+  # COST: a rough run time in seconds, so ctest starts the long tests first (a clean clone
+  # has no timing history); default 1.
+  cmake_parse_arguments(T "" "NAME;COST" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
   if(NOT CT_BUILD_TESTS)
     return()
   endif()
@@ -105,6 +107,9 @@ function(ct_add_test)
   set(_props LABELS "${T_LABELS}")
   if(T_FIXTURES)
     list(APPEND _props FIXTURES_REQUIRED "${T_FIXTURES}")
+  endif()
+  if(T_COST)
+    list(APPEND _props COST ${T_COST})
   endif()
   gtest_discover_tests(${T_NAME}
     TEST_PREFIX "${T_NAME}."

@@ -3,7 +3,7 @@ if(TARGET ctree AND TARGET sim_controller AND TARGET gateway_service)
   add_test(NAME demo_quick_test
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
             ${CT_REFERENCE_PYTHON})
-  set_tests_properties(demo_quick_test PROPERTIES LABELS "service;cli" TIMEOUT 600)
+  set_tests_properties(demo_quick_test PROPERTIES LABELS "service;cli" TIMEOUT 600 COST 90)
 endif()
 # The pretrained-encoder path of the same demo, whenever the shared models are present
 # (../shared/models/mobilenetv2-12-int8.onnx; a fresh clone without them skips it). The quick
@@ -14,5 +14,5 @@ if(TARGET ctree AND TARGET sim_controller AND TARGET gateway_service AND EXISTS 
   add_test(NAME demo_quick_onnx_test
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
             ${CT_REFERENCE_PYTHON} ${CT_DEMO_ONNX_MODEL} 0)
-  set_tests_properties(demo_quick_onnx_test PROPERTIES LABELS "service;cli" TIMEOUT 900)
+  set_tests_properties(demo_quick_onnx_test PROPERTIES LABELS "service;cli" TIMEOUT 900 COST 170)
 endif()

@@ -12,10 +12,10 @@ if(TARGET ct_store AND TARGET ct_sim)
   ct_add_test(NAME gateway_tls_test SOURCES gateway_tls_test.cc
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
   # kill -9 of every service in turn during closed-loop episodes (CT_KILL_HARNESS_KILLS, default 12).
-  ct_add_test(NAME kill_harness_test SOURCES kill_harness_test.cc
+  ct_add_test(NAME kill_harness_test SOURCES kill_harness_test.cc COST 55
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service;fault")
   # N robots at a camera rate for a fixed time (CT_LOAD_ROBOTS, CT_LOAD_SECONDS, CT_LOAD_FPS).
-  ct_add_test(NAME load_test SOURCES load_test.cc
+  ct_add_test(NAME load_test SOURCES load_test.cc COST 80
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service;load")
   foreach(t gateway_closed_loop_test gateway_tls_test kill_harness_test load_test)
     if(TARGET ${t})
