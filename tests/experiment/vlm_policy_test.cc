@@ -18,70 +18,16 @@
 #include "gtest/gtest.h"
 #include "httplib.h"
 #include "nlohmann/json.hpp"
+#include "tests/vlm/scripted_server.h"
 
 namespace concepttree::experiment {
 namespace {
 
 using ::testing::HasSubstr;
 
-// Answers with the skill registered for the last image of the request (a 422 for unknown ones).
-class FrameVlm {
- public:
-  FrameVlm() {
-    server_.Post("/v1/chat/completions", [this](const httplib::Request& req, httplib::Response& res) {
-      const nlohmann::json body = nlohmann::json::parse(req.body);
-      std::string url;  // the last image of the conversation (a re-ask ends with text)
-      int images = 0;
-      for (const auto& m : body["messages"]) {
-        if (!m["content"].is_array()) continue;
-        for (const auto& part : m["content"])
-          if (part.contains("image_url")) url = part["image_url"]["url"], ++images;
-      }
-      std::string png;
-      absl::Base64Unescape(url.substr(url.find(',') + 1), &png);
-      std::string content;
-      {
-        std::lock_guard<std::mutex> l(mu_);
-        images_per_request_.push_back(images);
-        const auto it = answers_.find(util::Sha256Hex(png));
-        if (it == answers_.end()) {
-          res.status = 422;
-          return;
-        }
-        content = it->second;
-      }
-      res.set_content(nlohmann::json({{"model", "frame-vlm"},
-                                      {"choices", {{{"message", {{"role", "assistant"}, {"content", content}}},
-                                                    {"finish_reason", "stop"}}}},
-                                      {"usage", {{"prompt_tokens", 700}, {"completion_tokens", 9}}}})
-                          .dump(),
-                      "application/json");
-    });
-    port_ = server_.bind_to_any_port("127.0.0.1");
-    thread_ = std::thread([this] { server_.listen_after_bind(); });
-    for (int i = 0; i < 500 && !server_.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  ~FrameVlm() {
-    server_.stop();
-    thread_.join();
-  }
-  void Answer(const std::string& sha, const std::string& content) {
-    std::lock_guard<std::mutex> l(mu_);
-    answers_[sha] = content;
-  }
-  std::vector<int> images_per_request() {
-    std::lock_guard<std::mutex> l(mu_);
-    return images_per_request_;
-  }
-  std::string base_url() const { return absl::StrCat("http://127.0.0.1:", port_, "/v1"); }
-
- private:
-  httplib::Server server_;
-  int port_ = 0;
-  std::thread thread_;
-  std::mutex mu_;
-  std::map<std::string, std::string> answers_;
-  std::vector<int> images_per_request_;
+// Answers with the skill registered for the last image of the request (422 for unknown ones).
+struct FrameVlm : vlm_testing::ImageKeyedVlm {
+  FrameVlm() : ImageKeyedVlm(700, 9) {}
 };
 
 TaskData SmallHeatBread() {
@@ -128,7 +74,7 @@ TEST(VlmPolicy, CountsAsTheProtocolDoes) {
     EXPECT_THAT(r.first_failure, HasSubstr("invalid answer: the reply is not valid JSON"));
     EXPECT_EQ(r.requests, 15);  // the invalid one asked twice
     EXPECT_EQ(r.prompt_tokens, 15 * 700);
-    EXPECT_EQ(r.model, "frame-vlm");
+    EXPECT_EQ(r.model, "image-keyed-vlm");
   }
   EXPECT_FALSE((*runs)[0].history);
   EXPECT_TRUE((*runs)[1].history);

@@ -101,19 +101,7 @@ inline std::string Tail(const std::string& path) {
 }
 
 // Runs ctree with `args`; the exit code and what it printed (stdout and stderr).
-inline std::pair<int, std::string> Ctree(const std::vector<std::string>& args) {
-  std::string cmd = "'" + testing::BinaryDir() + "/ctree'";
-  for (const auto& a : args) cmd += " '" + a + "'";
-  cmd += " 2>&1";
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return {-1, "popen failed"};
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+inline std::pair<int, std::string> Ctree(const std::vector<std::string>& args) { return testing::RunCtree(args); }
 
 // ---- the model ----
 

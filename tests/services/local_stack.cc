@@ -128,6 +128,20 @@ absl::Status LocalStack::Launch(const std::string& name) {
   return absl::OkStatus();
 }
 
+std::pair<int, std::string> RunCtree(const std::vector<std::string>& args) {
+  std::string cmd = "'" + BinaryDir() + "/ctree'";
+  for (const auto& a : args) cmd += " '" + a + "'";
+  cmd += " 2>&1";
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return {-1, "popen failed"};
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
 int LocalStack::Pid(const std::string& name) const {
   const auto it = pids_.find(name);
   return it == pids_.end() ? 0 : it->second;

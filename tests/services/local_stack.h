@@ -13,6 +13,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -21,6 +22,9 @@ namespace concepttree::testing {
 
 int FreeLoopbackPort();
 std::string BinaryDir();
+// Runs $CT_BINARY_DIR/bin/ctree with `args`; its exit code (-1 if it did not exit) and what it
+// printed on stdout and stderr.
+std::pair<int, std::string> RunCtree(const std::vector<std::string>& args);
 // A fresh directory of certificates from scripts/make_certs.sh (the source tree from
 // $CT_SOURCE_DIR) for `identities` ("name:role ..."); "" when the script fails.
 std::string MakeTestCertificates(const std::string& identities);

@@ -24,6 +24,7 @@
 #include "nlohmann/json.hpp"
 #include "services/common/rpc.h"
 #include "tests/services/local_stack.h"
+#include "tests/vlm/scripted_server.h"
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -34,67 +35,7 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 constexpr char kTask[] = "heat-bread";
 
-std::pair<int, std::string> Ctree(const std::vector<std::string>& args) {
-  std::string cmd = "'" + testing::BinaryDir() + "/ctree'";
-  for (const auto& a : args) cmd += " '" + a + "'";
-  cmd += " 2>&1";
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return {-1, "popen failed"};
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
-// Answers each image with the JSON the test registered under its SHA-256 (422 otherwise).
-class TruthVlm {
- public:
-  TruthVlm() {
-    server_.Post("/v1/chat/completions", [this](const httplib::Request& req, httplib::Response& res) {
-      const nlohmann::json body = nlohmann::json::parse(req.body);
-      const std::string url = body["messages"][1]["content"][1]["image_url"]["url"];
-      std::string png;
-      absl::Base64Unescape(url.substr(url.find(',') + 1), &png);
-      std::string content;
-      {
-        std::lock_guard<std::mutex> l(mu_);
-        const auto it = answers_.find(util::Sha256Hex(png));
-        if (it != answers_.end()) content = it->second;
-      }
-      if (content.empty()) {
-        res.status = 422;
-        res.set_content(R"({"error": "unknown image"})", "application/json");
-        return;
-      }
-      res.set_content(nlohmann::json({{"choices", {{{"message", {{"role", "assistant"}, {"content", content}}},
-                                                    {"finish_reason", "stop"}}}},
-                                      {"usage", {{"prompt_tokens", 500}, {"completion_tokens", 40}}}})
-                          .dump(),
-                      "application/json");
-    });
-    port_ = server_.bind_to_any_port("127.0.0.1");
-    thread_ = std::thread([this] { server_.listen_after_bind(); });
-    for (int i = 0; i < 500 && !server_.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  ~TruthVlm() {
-    server_.stop();
-    thread_.join();
-  }
-  void Answer(const std::string& sha, const std::string& json) {
-    std::lock_guard<std::mutex> l(mu_);
-    answers_[sha] = json;
-  }
-  std::string base_url() const { return absl::StrCat("http://127.0.0.1:", port_, "/v1"); }
-
- private:
-  httplib::Server server_;
-  int port_ = 0;
-  std::thread thread_;
-  std::mutex mu_;
-  std::map<std::string, std::string> answers_;
-};
+std::pair<int, std::string> Ctree(const std::vector<std::string>& args) { return testing::RunCtree(args); }
 
 TEST(RecordingImport, AnMp4IsImportedLabelledTrainedOnAndServed) {
   auto s = testing::LocalStack::Start({"store", "concept", "policy", "trainer", "labeler"});
@@ -148,7 +89,7 @@ TEST(RecordingImport, AnMp4IsImportedLabelledTrainedOnAndServed) {
   EXPECT_TRUE(fs::is_empty(fs::path(stack->data_dir()) / "imports")) << "the staging copy is removed";
 
   // The VLM knows the truth of each window's first frame, as the store holds it.
-  TruthVlm vlm;
+  vlm_testing::ImageKeyedVlm vlm(500, 40);  // knows each window's first frame
   auto store = v1::StoreService::NewStub(services::MakeChannel(stack->Address("store")));
   {
     v1::ListFramesRequest fr;
