@@ -140,13 +140,18 @@ void BlockTerminationSignals() {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 
-int ServiceHost::RunUntilSignal(const std::function<void()>& before_shutdown) {
+int WaitForTerminationSignal() {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
   int sig = 0;
   sigwait(&set, &sig);
+  return sig;
+}
+
+int ServiceHost::RunUntilSignal(const std::function<void()>& before_shutdown) {
+  const int sig = WaitForTerminationSignal();
   LogLine(options_.name, absl::StrFormat("\"event\":\"signal\",\"signal\":%d", sig));
   if (before_shutdown) before_shutdown();
   Shutdown();

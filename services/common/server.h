@@ -69,6 +69,8 @@ class ServiceHost {
 // Blocks SIGTERM/SIGINT in the calling thread (call first thing in main, before any
 // thread starts) so RunUntilSignal can wait for them.
 void BlockTerminationSignals();
+// Waits (with the signals blocked, BlockTerminationSignals) for SIGTERM or SIGINT; returns it.
+int WaitForTerminationSignal();
 
 // absl::Status -> grpc::Status with the same code and a message truncated to 1 KiB.
 grpc::Status ToGrpcStatus(const absl::Status& s);

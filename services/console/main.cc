@@ -2,8 +2,6 @@
 // loopback address only (the page has no login of its own: it acts with this process's gRPC
 // credentials, --tls_dir / --identity, default identity "operator"; reach it from another
 // machine through an SSH tunnel).
-#include <signal.h>
-
 #include <cstdio>
 #include <thread>
 
@@ -61,12 +59,7 @@ int main(int argc, char** argv) {
   co::InstallRoutes(&http, &api, host, port);
   cs::LogLine("console", absl::StrCat("\"event\":\"listening\",\"url\":\"http://", host, ":", port, "/\""));
   std::thread server([&http] { http.listen_after_bind(); });
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGTERM);
-  sigaddset(&set, SIGINT);
-  int sig = 0;
-  sigwait(&set, &sig);
+  cs::WaitForTerminationSignal();
   http.stop();
   server.join();
   return 0;

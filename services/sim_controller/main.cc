@@ -126,12 +126,7 @@ int main(int argc, char** argv) {
 
   std::atomic<bool> signalled{false};
   std::thread signals([&client, &signalled] {
-    sigset_t set;
-    sigemptyset(&set);
-    sigaddset(&set, SIGTERM);
-    sigaddset(&set, SIGINT);
-    int sig = 0;
-    sigwait(&set, &sig);
+    cs::WaitForTerminationSignal();
     signalled = true;
     client.Stop();
   });
