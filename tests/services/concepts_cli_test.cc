@@ -24,6 +24,14 @@ using ::testing::Not;
 
 std::pair<int, std::string> Ctree(const std::vector<std::string>& args) { return testing::RunCtree(args); }
 
+// Appends the store's address to a ctree command line.
+auto WithStore(const std::string& address) {
+  return [address](std::vector<std::string> args) {
+    args.insert(args.end(), {"--store", address});
+    return args;
+  };
+}
+
 const char kCandidates[] = R"({"concepts": [
   {"name": "microwave_door_open", "description": "the microwave's door stands open"},
   {"name": "bread_inside_microwave", "description": "the bread lies in the microwave"},
@@ -36,11 +44,7 @@ TEST(ConceptsCli, ProposeReviewValidateFreeze) {
   auto s = testing::LocalStack::Start({"store"});
   ASSERT_TRUE(s.ok()) << s.status();
   std::unique_ptr<testing::LocalStack> stack = *std::move(s);
-  const std::vector<std::string> addr = {"--store", stack->Address("store")};
-  const auto with = [&](std::vector<std::string> args) {
-    args.insert(args.end(), addr.begin(), addr.end());
-    return args;
-  };
+  const auto with = WithStore(stack->Address("store"));
   vlm_testing::ScriptedServer llm(kCandidates);
   const std::string file = (fs::path(stack->data_dir()) / "concepts-heat-bread.json").string();
 
@@ -113,11 +117,7 @@ TEST(ConceptsCli, ALabsSkillLibraryFromAFile) {
   auto s = testing::LocalStack::Start({"store"});
   ASSERT_TRUE(s.ok()) << s.status();
   std::unique_ptr<testing::LocalStack> stack = *std::move(s);
-  const std::vector<std::string> addr = {"--store", stack->Address("store")};
-  const auto with = [&](std::vector<std::string> args) {
-    args.insert(args.end(), addr.begin(), addr.end());
-    return args;
-  };
+  const auto with = WithStore(stack->Address("store"));
   const fs::path dir(stack->data_dir());
   std::ofstream(dir / "skills.json") << R"j({"skills": ["open(cabinet)", "move(mug, cabinet)", "close(cabinet)"],
     "expert_sequence": ["open(cabinet)", "move(mug, cabinet)", "close(cabinet)"], "max_depth": 5})j";

@@ -41,6 +41,11 @@ std::string CheckHealth(const std::string& address, int deadline_ms);
 // for a number this build does not know.
 std::string EnumLabel(const std::string& name, const std::string& prefix);
 
+// The --help lines of a command that talks only to the store.
+inline constexpr char kStoreAddressHelp[] =
+    "  Store address: --data DIR (DIR/stack.json from `ctree stack up`) or --store ADDR; default\n"
+    "  var/ctree/stack.json, else 127.0.0.1:50054. --deadline-ms N (default 30000).\n";
+
 // Deadline for client calls (--deadline-ms, default 30000).
 int ClientDeadline(Args& a);
 

@@ -120,9 +120,7 @@ absl::Status Skills(Args& a) {
   return absl::OkStatus();
 }
 
-const char kAddr[] =
-    "  Store address: --data DIR (DIR/stack.json from `ctree stack up`) or --store ADDR; default\n"
-    "  var/ctree/stack.json, else 127.0.0.1:50054. --deadline-ms N (default 30000).\n";
+const char* const kAddr = kStoreAddressHelp;
 
 std::vector<Command> TaskCommands() {
   return {
