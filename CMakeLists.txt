@@ -151,6 +151,7 @@ endif()
 if(CT_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+add_subdirectory(clients/python)  # the Python client package; skipped, with a message, without python3-grpcio
 if(CT_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -7,6 +7,8 @@
 #                                   # ThreadSanitizer build in build-tsan/ (concurrency tests)
 #   CT_BUILD_TARGETS="a b" ...      # build only these targets (default: everything)
 #   CT_TEST_FILTER=tree scripts/test.sh   # only tests whose name matches
+#   CT_DOCKER=1 scripts/test.sh     # ... then the compose deployment (scripts/compose-test.sh, as root;
+#                                   # about 15 min on a fresh machine, so not in CI's 30 minutes)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -34,3 +36,6 @@ fi
 args=(--test-dir "$build" --output-on-failure -j "$jobs" --timeout 600)
 [[ -n ${CT_TEST_FILTER:-} ]] && args+=(-R "$CT_TEST_FILTER")
 ctest "${args[@]}"
+if [[ ${CT_DOCKER:-0} == 1 ]]; then
+  CT_BUILD_DIR=$build scripts/compose-test.sh
+fi

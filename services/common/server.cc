@@ -184,6 +184,9 @@ std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, const Sec
   args.SetMaxSendMessageSize(max_message_bytes);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
+  // "dns:///name:port" names every replica behind a headless Service (Kubernetes): spread the
+  // calls over all of them. A plain host:port keeps gRPC's default (pick_first).
+  if (address.rfind("dns:///", 0) == 0) args.SetLoadBalancingPolicyName("round_robin");
   return grpc::CreateCustomChannel(address, ChannelCredentialsFor(security), args);
 }
 

@@ -22,6 +22,16 @@ for s in store concept policy ingest trainer gateway labeler; do
   grep -q '"tls":true' "$data/logs/$s.log" || fail "$s serves TLS"
 done
 [[ $("$ctree" stack status --data "$data" | grep -c SERVING) == 7 ]] || fail "stack status over TLS"
+# ctree health: the containers' probe (docker/healthcheck.sh, deploy/k8s), with a service's own certificate.
+"$ctree" health "127.0.0.1:$((base + 3))" --tls-dir "$tmp/certs" --identity store | grep -q "SERVING" \
+  || fail "ctree health over TLS"
+if "$ctree" health "127.0.0.1:$((base + 3))" > /dev/null 2>&1; then fail "ctree health in plaintext against TLS said healthy"; fi
+if "$ctree" health "127.0.0.1:$((base + 9))" --tls-dir "$tmp/certs" 2> "$tmp/health.txt"; then
+  fail "ctree health with nothing listening said healthy"
+fi
+grep -q "is not serving: UNREACHABLE" "$tmp/health.txt" || fail "health failure text: $(cat "$tmp/health.txt")"
+"$ctree" health 2> "$tmp/health.txt" && fail "ctree health without an address"
+grep -q "usage: ctree health ADDR" "$tmp/health.txt" || fail "health usage: $(cat "$tmp/health.txt")"
 
 "$ctree" estop --data "$data" --robot panda-1 --reason "cli test" > /dev/null || fail "operator e-stop"
 if "$ctree" estop --data "$data" --identity viewer --reset --robot panda-1 2> "$tmp/viewer.txt"; then

@@ -187,6 +187,23 @@ absl::Status Status(Args& a) {
   return absl::OkStatus();
 }
 
+// One service's gRPC health, for container health checks and scripts: exit 0 only when SERVING.
+absl::Status Health(Args& a) {
+  if (a.positional().size() != 1) return absl::InvalidArgumentError("usage: ctree health ADDR (one address, e.g. 127.0.0.1:50054)");
+  const std::string address = a.positional()[0];
+  auto timeout = a.Int("timeout-ms", 2000);
+  if (!timeout.ok()) return timeout.status();
+  if (*timeout <= 0 || *timeout > 60000) return absl::InvalidArgumentError("--timeout-ms must be in 1..60000");
+  const std::string tls_dir = a.Get("tls-dir", "");
+  const std::string identity = a.Get("identity", "operator");
+  RETURN_IF_ERROR(a.CheckAllUsed());
+  RETURN_IF_ERROR(UseTls(tls_dir, identity));
+  const std::string health = CheckHealth(address, *timeout);
+  std::printf("%s %s\n", address.c_str(), health.c_str());
+  if (health != "SERVING") return absl::UnavailableError(absl::StrCat(address, " is not serving: ", health));
+  return absl::OkStatus();
+}
+
 std::vector<Command> StackCommands() {
   const std::string common =
       "  --data DIR (default var/ctree): database, logs, pid files and the stack's addresses.\n";
@@ -202,6 +219,11 @@ std::vector<Command> StackCommands() {
        "usage: ctree stack down [--data DIR]\n" + common, {}, Down},
       {"stack", "status", "each service's process and health",
        "usage: ctree stack status [--data DIR]\n" + common, {}, Status},
+      {"health", "", "one service's gRPC health (exit 0 only when SERVING), for container health checks",
+       "usage: ctree health ADDR [--tls-dir DIR [--identity NAME]] [--timeout-ms 2000]\n"
+       "  Asks grpc.health.v1.Health/Check at ADDR; prints 'ADDR SERVING' and exits 0, or exits 1.\n"
+       "  --tls-dir DIR: mutual TLS with DIR/ca.pem and DIR/<identity>.pem|.key (default identity operator).\n",
+       {}, Health},
   };
 }
 
