@@ -17,6 +17,15 @@ class StoreModelSource : public ModelSource {
     req.set_model_version(version);
     return Call("store.GetModel", deadline_ms_, *store_, &v1::StoreService::StubInterface::GetModel, req);
   }
+  absl::StatusOr<std::string> ActiveVersion(const std::string& task) override {
+    v1::ListModelsRequest req;
+    req.set_task(task);
+    auto r = Call("store.ListModels", deadline_ms_, *store_, &v1::StoreService::StubInterface::ListModels, req);
+    if (!r.ok()) return r.status();
+    for (const auto& m : r->models())
+      if (m.active()) return m.model_version();
+    return absl::NotFoundError("task " + task + " has no active model");
+  }
 
  private:
   std::shared_ptr<v1::StoreService::StubInterface> store_;

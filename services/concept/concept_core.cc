@@ -30,36 +30,6 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Build(const v
   return std::shared_ptr<const ConceptModel>(std::move(cm));
 }
 
-absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Model(const std::string& task,
-                                                                        const std::string& version) {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (version.empty()) {
-      auto it = active_.find(task);
-      if (it != active_.end()) return it->second;
-    } else {
-      if (const auto* m = by_version_.Find(version)) return *m;
-      for (const auto& [t, m] : active_)
-        if (m->version == version) return m;
-    }
-  }
-  if (version.empty()) return Reload(task);
-  ASSIGN_OR_RETURN(v1::GetModelResponse m, source_->Fetch(task, version));
-  ASSIGN_OR_RETURN(auto built, Build(m));
-  std::lock_guard<std::mutex> lock(mu_);
-  by_version_.Put(version, built);
-  return built;
-}
-
-absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Reload(const std::string& task) {
-  if (task.empty()) return absl::InvalidArgumentError("task is empty");
-  ASSIGN_OR_RETURN(v1::GetModelResponse m, source_->Fetch(task, ""));
-  ASSIGN_OR_RETURN(auto built, Build(m));
-  std::lock_guard<std::mutex> lock(mu_);
-  active_[task] = built;  // in-flight requests keep their own shared_ptr
-  return built;
-}
-
 absl::StatusOr<InferResult> ConceptEngine::Infer(const v1::Frame& frame, const std::string& task,
                                                  const std::string& version) {
   ASSIGN_OR_RETURN(auto model, Model(task, version));

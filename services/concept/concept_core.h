@@ -17,8 +17,8 @@
 #include "absl/status/statusor.h"
 #include "common/encoder/encoder.h"
 #include "common/pipeline/concept_tree.h"
-#include "common/util/lru_cache.h"
 #include "concepttree/v1/common.pb.h"
+#include "services/common/active_models.h"
 #include "services/common/model_source.h"
 
 namespace concepttree::services {
@@ -40,24 +40,25 @@ class ConceptEngine {
   // `onnx_model_dirs`: where a model's ONNX encoder file is looked for by its SHA-256 when it
   // is not at the path it was trained from (pipeline::FindOnnxModel).
   explicit ConceptEngine(ModelSource* source, std::vector<std::string> onnx_model_dirs = {})
-      : source_(source), onnx_model_dirs_(std::move(onnx_model_dirs)) {}
+      : onnx_model_dirs_(std::move(onnx_model_dirs)),
+        models_(source, [this](const v1::GetModelResponse& m) { return Build(m); }, 8) {}
 
   // version empty: the task's active model (loaded on first use).
-  absl::StatusOr<std::shared_ptr<const ConceptModel>> Model(const std::string& task, const std::string& version);
-  // Re-reads the task's active model from the source and swaps it in.
-  absl::StatusOr<std::shared_ptr<const ConceptModel>> Reload(const std::string& task);
+  absl::StatusOr<std::shared_ptr<const ConceptModel>> Model(const std::string& task, const std::string& version) {
+    return models_.Get(task, version);
+  }
+  // Re-reads the task's active model from the source and swaps it in (ReloadModel).
+  absl::StatusOr<std::shared_ptr<const ConceptModel>> Reload(const std::string& task) { return models_.Reload(task); }
+  // Follows an activation made through another replica (ActiveModelRefresh, every replica).
+  RefreshResult RefreshActive() { return models_.RefreshActive(); }
 
   absl::StatusOr<InferResult> Infer(const v1::Frame& frame, const std::string& task, const std::string& version);
 
  private:
   absl::StatusOr<std::shared_ptr<const ConceptModel>> Build(const v1::GetModelResponse& m);
 
-  ModelSource* source_;
   const std::vector<std::string> onnx_model_dirs_;
-  std::mutex mu_;
-  std::map<std::string, std::shared_ptr<const ConceptModel>> active_;      // by task
-  // Models fetched by version (not the active ones), least recently used dropped first.
-  util::LruCache<std::string, std::shared_ptr<const ConceptModel>> by_version_{8};
+  ActiveModels<ConceptModel> models_;
 };
 
 // c -> ConceptVector with names.

@@ -4,6 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/strings/str_split.h"
+#include "services/common/active_model_refresh.h"
 #include "services/common/service_main.h"
 #include "services/common/store_model_source.h"
 #include "services/concept/concept_service.h"
@@ -22,5 +23,6 @@ int main(int argc, char** argv) {
       absl::StrSplit(absl::GetFlag(FLAGS_onnx_model_dir), ',', absl::SkipEmpty());
   cs::ConceptEngine engine(&source, onnx_model_dirs);
   cs::ConceptServiceImpl impl(&engine, store, m.deadline_ms());
+  cs::ActiveModelRefresh refresh("concept", absl::GetFlag(FLAGS_model_refresh_ms), [&] { return engine.RefreshActive(); });
   return m.Serve({&impl});
 }

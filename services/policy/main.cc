@@ -1,4 +1,6 @@
 // policy_service: the tree policy over gRPC.
+#include "absl/flags/flag.h"
+#include "services/common/active_model_refresh.h"
 #include "services/common/service_main.h"
 #include "services/common/store_model_source.h"
 #include "services/policy/policy_service.h"
@@ -12,5 +14,6 @@ int main(int argc, char** argv) {
   cs::StoreModelSource source(store, m.deadline_ms());
   cs::PolicyEngine engine(cs::MakeGrpcPolicyBackend(&source, store, concept_stub, m.deadline_ms()));
   cs::PolicyServiceImpl impl(&engine);
+  cs::ActiveModelRefresh refresh("policy", absl::GetFlag(FLAGS_model_refresh_ms), [&] { return engine.RefreshActive(); });
   return m.Serve({&impl});
 }

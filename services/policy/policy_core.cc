@@ -105,35 +105,6 @@ absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Build(const v1:
   return std::shared_ptr<const PolicyModel>(std::move(pm));
 }
 
-absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Model(const std::string& task,
-                                                                      const std::string& version) {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (version.empty()) {
-      if (auto it = active_.find(task); it != active_.end()) return it->second;
-    } else {
-      if (const auto* m = by_version_.Find(version)) return *m;
-      for (const auto& [t, m] : active_)
-        if (m->version == version) return m;
-    }
-  }
-  if (version.empty()) return Reload(task);
-  ASSIGN_OR_RETURN(v1::GetModelResponse m, backend_.models->Fetch(task, version));
-  ASSIGN_OR_RETURN(auto built, Build(m));
-  std::lock_guard<std::mutex> lock(mu_);
-  by_version_.Put(version, built);
-  return built;
-}
-
-absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Reload(const std::string& task) {
-  if (task.empty()) return absl::InvalidArgumentError("task is required");
-  ASSIGN_OR_RETURN(v1::GetModelResponse m, backend_.models->Fetch(task, ""));
-  ASSIGN_OR_RETURN(auto built, Build(m));
-  std::lock_guard<std::mutex> lock(mu_);
-  active_[task] = built;
-  return built;
-}
-
 absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req) {
   if (req.task().empty()) return absl::InvalidArgumentError("task is required");
   const bool has_concepts = req.concepts().values_size() > 0;

@@ -19,9 +19,9 @@
 #include "absl/status/statusor.h"
 #include "common/pipeline/concept_tree.h"
 #include "common/tree/path_region.h"
-#include "common/util/lru_cache.h"
 #include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/policy.pb.h"
+#include "services/common/active_models.h"
 #include "services/common/model_source.h"
 
 namespace concepttree::services {
@@ -45,10 +45,17 @@ struct PolicyModel {
 
 class PolicyEngine {
  public:
-  explicit PolicyEngine(PolicyBackend backend) : backend_(std::move(backend)) {}
+  explicit PolicyEngine(PolicyBackend backend)
+      : backend_(std::move(backend)), models_(backend_.models, &PolicyEngine::Build, 16) {}
 
-  absl::StatusOr<std::shared_ptr<const PolicyModel>> Model(const std::string& task, const std::string& version);
-  absl::StatusOr<std::shared_ptr<const PolicyModel>> Reload(const std::string& task);
+  // version empty: the task's active model (loaded on first use).
+  absl::StatusOr<std::shared_ptr<const PolicyModel>> Model(const std::string& task, const std::string& version) {
+    return models_.Get(task, version);
+  }
+  // Re-reads the task's active model and swaps it in (ReloadTree).
+  absl::StatusOr<std::shared_ptr<const PolicyModel>> Reload(const std::string& task) { return models_.Reload(task); }
+  // Follows an activation made through another replica (ActiveModelRefresh, every replica).
+  RefreshResult RefreshActive() { return models_.RefreshActive(); }
 
   absl::StatusOr<v1::Decision> Predict(const v1::PredictRequest& req);
   absl::StatusOr<v1::Decision> Explain(const std::string& decision_id);
@@ -65,16 +72,14 @@ class PolicyEngine {
   static constexpr size_t kMaxEpisodeHistories = 10000;
 
  private:
-  absl::StatusOr<std::shared_ptr<const PolicyModel>> Build(const v1::GetModelResponse& m);
+  static absl::StatusOr<std::shared_ptr<const PolicyModel>> Build(const v1::GetModelResponse& m);
   absl::StatusOr<std::vector<double>> DecisionInput(const PolicyModel& m, const v1::Decision& d) const;
   static v1::ConceptEdit EditProto(const pipeline::ConceptTreePolicy& policy, const tree::ConceptEdit& edit,
                                    double before);
 
   PolicyBackend backend_;
-  mutable std::mutex mu_;
-  std::map<std::string, std::shared_ptr<const PolicyModel>> active_;
-  // Models fetched by version (not the active ones), least recently used dropped first.
-  util::LruCache<std::string, std::shared_ptr<const PolicyModel>> by_version_{16};
+  ActiveModels<PolicyModel> models_;
+  mutable std::mutex mu_;  // guards history_
   struct EpisodeHistory {
     std::string model_version;
     Eigen::VectorXd previous;

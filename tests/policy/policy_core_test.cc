@@ -103,6 +103,8 @@ class Fixture {
     return r;
   }
   std::vector<v1::Decision> stored;
+  // Another replica activated a new model for the task (the store now names it active).
+  void ActivateNewVersion(const std::string& version) { model_.mutable_info()->set_model_version(version); }
 
  private:
   Eigen::MatrixXd proj_;
@@ -127,6 +129,27 @@ TEST(PolicyEngine, EpisodeHistoryResolvesAliasedSteps) {
     }
   }
   EXPECT_EQ(fx.stored.size(), kSteps.size());
+}
+
+TEST(PolicyEngine, RefreshActiveSwapsInAModelActivatedElsewhereAndOnlyThen) {
+  Fixture fx;
+  fx.ActivateNewVersion("toy-1");
+  PolicyEngine engine(fx.Backend());
+  EXPECT_TRUE(engine.RefreshActive().swapped.empty()) << "nothing loaded yet: nothing to refresh";
+  auto d = engine.Predict(fx.Request(0, "ep"));
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_EQ(d->model_version(), "toy-1");
+  RefreshResult same = engine.RefreshActive();
+  EXPECT_TRUE(same.error.ok()) << same.error;
+  EXPECT_TRUE(same.swapped.empty()) << "the active model did not change";
+
+  fx.ActivateNewVersion("toy-2");  // activated through another replica
+  RefreshResult r = engine.RefreshActive();
+  EXPECT_TRUE(r.error.ok()) << r.error;
+  EXPECT_THAT(r.swapped, ::testing::ElementsAre("toy: toy-1 -> toy-2"));
+  d = engine.Predict(fx.Request(1, "ep"));
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_EQ(d->model_version(), "toy-2");
 }
 
 TEST(PolicyEngine, EpisodesKeepSeparateHistoriesAndADryRunChangesNothing) {

@@ -58,3 +58,8 @@ endif()
 # The bad-input corpus: hostile requests built by reflection for every RPC of the six services.
 ct_add_test(NAME bad_input_test SOURCES bad_input_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
 ct_test_runs_services(bad_input_test)
+# Two policy replicas on one store: an activation through one reaches the other (--model_refresh_ms).
+ct_add_test(NAME policy_replicas_test SOURCES policy_replicas_test.cc LIBS ct_test_stack ct_pipeline ct_grpc LABELS "service")
+if(TARGET policy_replicas_test AND TARGET policy_service AND TARGET store_service)
+  add_dependencies(policy_replicas_test policy_service store_service)
+endif()
