@@ -1,7 +1,7 @@
 # One robot cell on one machine: the seven services, plus the simulated Panda in the "sim" profile.
 # docs/DEPLOY.md has the whole walk-through; in short:
 #   scripts/docker-base.sh && DOCKER_BUILDKIT=1 docker build --network host -f docker/Dockerfile -t concepttree:dev .
-#   scripts/make_certs.sh deploy/certs --host 127.0.0.1 && sudo chown -R 10001:10001 deploy/certs
+#   scripts/make_certs.sh deploy/certs && sudo chown -R 10001:10001 deploy/certs
 #   docker-compose -f deploy/docker-compose.yml up -d                 # the stack
 #   docker-compose -f deploy/docker-compose.yml --profile sim up -d   # ... with the simulated Panda
 #   ctree stack status / ctree --tls-dir deploy/certs ...              # from the host, on 127.0.0.1

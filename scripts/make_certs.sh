@@ -2,6 +2,7 @@
 # A development CA and the certificates of a ConceptTree stack, made with Debian's openssl.
 #
 #   scripts/make_certs.sh DIR [--host NAME]... [NAME:ROLE]...
+#   scripts/make_certs.sh DIR --revoke NAME...
 #
 # Writes DIR/ca.pem (+ ca.key) and, for every identity, DIR/<name>.pem and DIR/<name>.key.
 # A certificate's subject is O=ConceptTree, OU=<role>, CN=<name>: the role the servers check
@@ -13,6 +14,11 @@
 # Default identities: the seven services (the labeler's also for the simulated VLM), "operator",
 # "viewer" and the simulated robot "panda-1" (controller). An existing CA in DIR is reused, so
 # running the script again adds identities signed by the same CA.
+#
+# --revoke adds each NAME's certificate to DIR/revoked.txt and writes the CA's revocation list
+# to DIR/crl/<issuer hash>.r0; services and clients given DIR (or the config's crl_dir) refuse
+# a revoked peer's handshake. They re-read the directory at start; a new certificate for the
+# same name is made by running the script again with NAME:ROLE after removing DIR/NAME.pem.
 #
 # Keys are EC P-256, unencrypted, mode 0600: for development and tests. A production CA keeps
 # its key offline; the services only need ca.pem and their own certificate and key.
@@ -26,13 +32,40 @@ command -v openssl >/dev/null || { echo "make_certs.sh: openssl is not installed
 
 hosts=()
 ids=()
+revoke=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --host) [[ $# -ge 2 ]] || usage; hosts+=("$2"); shift 2 ;;
+    --revoke) [[ $# -ge 2 ]] || usage; revoke+=("$2"); shift 2 ;;
     *:*) ids+=("$1"); shift ;;
     *) echo "make_certs.sh: '$1' is not NAME:ROLE or --host NAME" >&2; exit 2 ;;
   esac
 done
+if [[ ${#revoke[@]} -gt 0 ]]; then
+  [[ ${#ids[@]} -eq 0 ]] || { echo "make_certs.sh: --revoke and NAME:ROLE in one call: run them separately" >&2; exit 2; }
+  [[ -f "$dir/ca.pem" && -f "$dir/ca.key" ]] || { echo "make_certs.sh: $dir has no CA (ca.pem, ca.key)" >&2; exit 1; }
+  for name in "${revoke[@]}"; do
+    [[ -f "$dir/$name.pem" ]] || { echo "make_certs.sh: $dir/$name.pem does not exist" >&2; exit 1; }
+    serial=$(openssl x509 -in "$dir/$name.pem" -noout -serial | cut -d= -f2)
+    grep -q "^$serial " "$dir/revoked.txt" 2>/dev/null && continue
+    end=$(date -u -d "$(openssl x509 -in "$dir/$name.pem" -noout -enddate | cut -d= -f2)" +%y%m%d%H%M%SZ)
+    echo "$serial $end $(date -u +%y%m%d%H%M%SZ) $name" >> "$dir/revoked.txt"
+  done
+  work=$(mktemp -d)
+  trap 'rm -rf "$work"' EXIT
+  while read -r serial end when name; do
+    printf 'R\t%s\t%s\t%s\tunknown\t/CN=%s\n' "$end" "$when" "$serial" "$name"
+  done < "$dir/revoked.txt" > "$work/index.txt"
+  printf '[ca]\ndefault_ca=dev\n[dev]\ndatabase=%s\ndefault_md=sha256\ndefault_crl_days=30\n' "$work/index.txt" > "$work/ca.cnf"
+  mkdir -p "$dir/crl"
+  openssl ca -gencrl -config "$work/ca.cnf" -keyfile "$dir/ca.key" -cert "$dir/ca.pem" -out "$work/crl.pem" 2>"$work/err" \
+    || { cat "$work/err" >&2; echo "make_certs.sh: openssl could not write the revocation list" >&2; exit 1; }
+  rm -f "$dir/crl/"*.r0
+  mv "$work/crl.pem" "$dir/crl/$(openssl x509 -in "$dir/ca.pem" -hash -noout).r0"
+  chmod 0644 "$dir/crl/"*.r0
+  echo "revoked in $dir: ${revoke[*]} ($(wc -l < "$dir/revoked.txt") in all; list in $dir/crl/, valid 30 days)"
+  exit 0
+fi
 if [[ ${#ids[@]} -eq 0 ]]; then
   ids=(store:service concept:service policy:service ingest:service trainer:service gateway:service
        labeler:service operator:operator viewer:viewer panda-1:controller)

@@ -2,7 +2,11 @@
 
 #include <grpc/grpc_security_constants.h>
 #include <grpcpp/security/auth_metadata_processor.h>
+#include <grpcpp/security/tls_certificate_verifier.h>
+#include <grpcpp/security/tls_credentials_options.h>
 
+#include <atomic>
+#include <filesystem>
 #include <mutex>
 
 #include "absl/strings/match.h"
@@ -77,8 +81,15 @@ Security &ClientSecurityStorage() {
 
 }  // namespace
 
+std::atomic<int> &TlsRefreshSeconds() {
+  static std::atomic<int> s{60};
+  return s;
+}
+
+void SetTlsRefreshSeconds(int seconds) { TlsRefreshSeconds() = seconds > 0 ? seconds : 60; }
+
 absl::StatusOr<Security> LoadTlsFiles(const std::string &ca_file, const std::string &cert_file,
-                                      const std::string &key_file) {
+                                      const std::string &key_file, const std::string &crl_dir) {
   TlsCredentials t;
   const std::pair<const std::string *, std::string *> files[] = {
       {&ca_file, &t.ca_pem}, {&cert_file, &t.cert_pem}, {&key_file, &t.key_pem}};
@@ -90,6 +101,15 @@ absl::StatusOr<Security> LoadTlsFiles(const std::string &ca_file, const std::str
       return absl::InvalidArgumentError(absl::StrCat("TLS: ", *path, " is not a PEM file"));
     *out = std::move(*text);
   }
+  if (!crl_dir.empty() && !std::filesystem::is_directory(crl_dir))
+    return absl::NotFoundError(absl::StrCat("TLS: the revocation list directory ", crl_dir, " does not exist"));
+  t.ca_file = ca_file;
+  t.cert_file = cert_file;
+  t.key_file = key_file;
+  t.crl_dir = crl_dir;
+  t.refresh_s = TlsRefreshSeconds();
+  t.files = std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(key_file, cert_file, ca_file,
+                                                                                 t.refresh_s);
   Security s;
   s.tls = std::move(t);
   return s;
@@ -97,8 +117,9 @@ absl::StatusOr<Security> LoadTlsFiles(const std::string &ca_file, const std::str
 
 absl::StatusOr<Security> LoadTlsDir(const std::string &dir, const std::string &identity) {
   if (identity.empty()) return absl::InvalidArgumentError("TLS: an identity (certificate name) is required");
-  return LoadTlsFiles(dir + "/ca.pem", absl::StrCat(dir, "/", identity, ".pem"),
-                      absl::StrCat(dir, "/", identity, ".key"));
+  const std::string crl = dir + "/crl";
+  return LoadTlsFiles(dir + "/ca.pem", absl::StrCat(dir, "/", identity, ".pem"), absl::StrCat(dir, "/", identity, ".key"),
+                      std::filesystem::is_directory(crl) ? crl : "");
 }
 
 bool IsLoopbackAddress(absl::string_view address) {
@@ -127,21 +148,35 @@ absl::Status CheckInsecureAllowed(const std::vector<std::string> &addresses) {
 std::shared_ptr<grpc::ServerCredentials> ServerCredentialsFor(const Security &security,
                                                               const std::string &service_name) {
   if (!security.tls) return grpc::InsecureServerCredentials();
-  grpc::SslServerCredentialsOptions o(GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY);
-  o.pem_root_certs = security.tls->ca_pem;
-  o.pem_key_cert_pairs.push_back({security.tls->key_pem, security.tls->cert_pem});
-  auto creds = grpc::SslServerCredentials(o);
+  const TlsCredentials &t = *security.tls;
+  grpc::experimental::TlsServerCredentialsOptions o(t.files);
+  o.watch_root_certs();
+  o.watch_identity_key_cert_pairs();
+  // Asked for and verified against the CA; a call without one is refused by RoleCheck with
+  // UNAUTHENTICATED (a clearer status than a failed handshake).
+  o.set_cert_request_type(GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY);
+  if (!t.crl_dir.empty()) o.set_crl_directory(t.crl_dir);
+  auto creds = grpc::experimental::TlsServerCredentials(o);
   creds->SetAuthMetadataProcessor(std::make_shared<RoleCheck>(service_name));
   return creds;
 }
 
 std::shared_ptr<grpc::ChannelCredentials> ChannelCredentialsFor(const Security &security) {
   if (!security.tls) return grpc::InsecureChannelCredentials();
-  grpc::SslCredentialsOptions o;
-  o.pem_root_certs = security.tls->ca_pem;
-  o.pem_private_key = security.tls->key_pem;
-  o.pem_cert_chain = security.tls->cert_pem;
-  return grpc::SslCredentials(o);
+  const TlsCredentials &t = *security.tls;
+  grpc::experimental::TlsChannelCredentialsOptions o;
+  if (t.cert_pem.empty()) {  // verify the server, present nothing (a test's anonymous client)
+    o.set_certificate_provider(
+        std::make_shared<grpc::experimental::StaticDataCertificateProvider>(t.ca_pem));
+  } else {
+    o.set_certificate_provider(t.files);
+    o.watch_identity_key_cert_pairs();
+  }
+  o.watch_root_certs();
+  o.set_verify_server_certs(true);
+  o.set_certificate_verifier(std::make_shared<grpc::experimental::HostNameCertificateVerifier>());
+  if (!t.crl_dir.empty()) o.set_crl_directory(t.crl_dir);
+  return grpc::experimental::TlsCredentials(o);
 }
 
 void SetClientSecurity(const Security &security) {

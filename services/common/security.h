@@ -18,6 +18,7 @@
 #pragma once
 
 #include <grpcpp/grpcpp.h>
+#include <grpcpp/security/tls_certificate_provider.h>
 
 #include <memory>
 #include <optional>
@@ -30,12 +31,21 @@
 
 namespace concepttree::services {
 
-// PEM text of the CA that signs every peer, and of this process's certificate
-// and key.
+// The CA that signs every peer, and this process's certificate and key: the PEM text as read
+// (and checked) at start, and the files it came from. Servers and channels watch the files
+// (gRPC's FileWatcherCertificateProvider, every --tls_refresh_s), so certificates replaced on
+// disk are used for new connections without a restart. crl_dir: revocation lists, optional.
 struct TlsCredentials {
   std::string ca_pem;
   std::string cert_pem;
   std::string key_pem;
+  std::string ca_file;
+  std::string cert_file;
+  std::string key_file;
+  std::string crl_dir;
+  int refresh_s = 60;
+  // One watcher of the three files, shared by every server and channel made from this value.
+  std::shared_ptr<grpc::experimental::CertificateProviderInterface> files;
 };
 
 // tls empty: plaintext (only for a loopback stack run with --insecure, and
@@ -48,7 +58,9 @@ struct Security {
 // (scripts/make_certs.sh's layout).
 absl::StatusOr<Security> LoadTlsDir(const std::string &dir, const std::string &identity);
 absl::StatusOr<Security> LoadTlsFiles(const std::string &ca_file, const std::string &cert_file,
-                                      const std::string &key_file);
+                                      const std::string &key_file, const std::string &crl_dir = "");
+// How often the certificate files are re-read (LoadTlsDir / LoadTlsFiles after this call).
+void SetTlsRefreshSeconds(int seconds);
 
 // "127.0.0.1:50054", "localhost:1", "[::1]:2", "unix:/path": true;
 // "0.0.0.0:50054", "store:50054": false.

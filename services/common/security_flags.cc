@@ -7,6 +7,9 @@ ABSL_FLAG(std::string, tls_dir, "",
           "mutual TLS: DIR/ca.pem, DIR/<identity>.pem, DIR/<identity>.key "
           "(scripts/make_certs.sh DIR)");
 ABSL_FLAG(std::string, identity, "", "certificate name in --tls_dir (default: this program's service name)");
+ABSL_FLAG(int, tls_refresh_s, 60,
+          "how often the TLS certificate, key and CA files are re-read: replaced files are used "
+          "for new connections without a restart");
 ABSL_FLAG(bool, insecure, false,
           "plaintext without authentication; refused unless every address is "
           "loopback");
@@ -31,12 +34,13 @@ absl::StatusOr<Security> SecurityFromFlags(const v1::ServiceConfig &cfg, const s
     return absl::InvalidArgumentError(
         "give TLS certificates either with --tls_dir or in the config's "
         "server.tls");
+  SetTlsRefreshSeconds(absl::GetFlag(FLAGS_tls_refresh_s));
   if (!dir.empty()) {
     const std::string identity =
         absl::GetFlag(FLAGS_identity).empty() ? default_identity : absl::GetFlag(FLAGS_identity);
     return LoadTlsDir(dir, identity);
   }
-  if (configured) return LoadTlsFiles(files.ca_file(), files.cert_file(), files.key_file());
+  if (configured) return LoadTlsFiles(files.ca_file(), files.cert_file(), files.key_file(), files.crl_dir());
   return absl::FailedPreconditionError(
       "no TLS certificates: give --tls_dir DIR (make them with "
       "scripts/make_certs.sh DIR) or the config's "
@@ -52,6 +56,7 @@ namespace concepttree::services {
 absl::StatusOr<Security> ClientSecurityFromFlags(const std::string &identity, bool use_identity_flag) {
   const std::string dir = absl::GetFlag(FLAGS_tls_dir);
   if (dir.empty()) return Security{};
+  SetTlsRefreshSeconds(absl::GetFlag(FLAGS_tls_refresh_s));
   const std::string flag = absl::GetFlag(FLAGS_identity);
   return LoadTlsDir(dir, use_identity_flag && !flag.empty() ? flag : identity);
 }

@@ -63,3 +63,8 @@ ct_add_test(NAME policy_replicas_test SOURCES policy_replicas_test.cc LIBS ct_te
 if(TARGET policy_replicas_test AND TARGET policy_service AND TARGET store_service)
   add_dependencies(policy_replicas_test policy_service store_service)
 endif()
+# Certificate files replaced on disk are served without a restart; revoked certificates are refused.
+ct_add_test(NAME tls_rotation_test SOURCES tls_rotation_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
+if(TARGET tls_rotation_test AND TARGET store_service)
+  add_dependencies(tls_rotation_test store_service)
+endif()
