@@ -1,6 +1,7 @@
 #include "services/concept/concept_service.h"
 
 #include "absl/strings/str_cat.h"
+#include "services/common/request_limits.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::services {
@@ -26,6 +27,7 @@ absl::StatusOr<v1::Frame> ConceptServiceImpl::Resolve(const v1::Frame& f) {
 }
 
 grpc::Status ConceptServiceImpl::Infer(grpc::ServerContext*, const v1::InferRequest* req, v1::InferResponse* resp) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->task().empty()) return ToGrpcStatus(absl::InvalidArgumentError("task is required"));
   auto frame = Resolve(req->frame());
   if (!frame.ok()) return ToGrpcStatus(frame.status());
@@ -38,6 +40,7 @@ grpc::Status ConceptServiceImpl::Infer(grpc::ServerContext*, const v1::InferRequ
 
 grpc::Status ConceptServiceImpl::InferBatch(grpc::ServerContext* ctx, const v1::InferBatchRequest* req,
                                             v1::InferBatchResponse* resp) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->task().empty()) return ToGrpcStatus(absl::InvalidArgumentError("task is required"));
   // Pin one model for the whole batch so every vector comes from the same version.
   auto model = engine_->Model(req->task(), req->model_version());
@@ -56,6 +59,7 @@ grpc::Status ConceptServiceImpl::InferBatch(grpc::ServerContext* ctx, const v1::
 
 grpc::Status ConceptServiceImpl::GetLoadedModel(grpc::ServerContext*, const v1::GetLoadedModelRequest* req,
                                                 v1::GetLoadedModelResponse* resp) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto m = engine_->Model(req->task(), "");
   if (!m.ok()) return ToGrpcStatus(m.status());
   FillLoaded(**m, resp->mutable_model());
@@ -64,6 +68,7 @@ grpc::Status ConceptServiceImpl::GetLoadedModel(grpc::ServerContext*, const v1::
 
 grpc::Status ConceptServiceImpl::ReloadModel(grpc::ServerContext*, const v1::ReloadModelRequest* req,
                                              v1::ReloadModelResponse* resp) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto m = engine_->Reload(req->task());
   if (!m.ok()) return ToGrpcStatus(m.status());
   FillLoaded(**m, resp->mutable_model());

@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "common/util/identifier.h"
+#include "services/common/request_limits.h"
 #include "services/common/log_fields.h"
 #include "common/util/status_macros.h"
 #include "services/common/rpc.h"
@@ -135,6 +136,11 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessio
       RequestFinish(grpc::Status::OK);
       return;
     }
+    if (grpc::Status size = CheckRequestSize(in_); !size.ok()) {
+      if (!session.empty()) core_->Disconnect(session, size.error_message());
+      RequestFinish(size);
+      return;
+    }
     if (session.empty()) {
       if (in_.kind_case() != v1::ControllerSessionRequest::kRegister) {
         RequestFinish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
@@ -257,25 +263,30 @@ grpc::ServerBidiReactor<v1::ControllerSessionRequest, v1::ControllerSessionRespo
 
 grpc::Status GatewayServiceImpl::GetResult(grpc::ServerContext*, const v1::GetResultRequest* req,
                                            v1::GetResultResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(core_->GetResult(req->command_id()), out->mutable_result());
 }
 
 grpc::Status GatewayServiceImpl::RunEpisode(grpc::ServerContext* ctx, const v1::RunEpisodeRequest* req,
                                             v1::RunEpisodeResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(core_->RunEpisode(*req, [ctx] { return ctx->IsCancelled(); }), out->mutable_report());
 }
 
 grpc::Status GatewayServiceImpl::GetRunReport(grpc::ServerContext*, const v1::GetRunReportRequest* req,
                                                   v1::GetRunReportResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(core_->GetEpisodeReport(req->episode_id()), out->mutable_report());
 }
 
 grpc::Status GatewayServiceImpl::AbortEpisode(grpc::ServerContext*, const v1::AbortEpisodeRequest* req,
                                               v1::AbortEpisodeResponse*) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return ToGrpcStatus(core_->AbortEpisode(req->episode_id(), req->reason()));
 }
 
 grpc::Status GatewayServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = core_->Step(req->episode_id(), [ctx] { return ctx->IsCancelled(); });
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_outcome() = std::move(*r);
@@ -294,6 +305,7 @@ absl::StatusOr<Request> WithActingOperator(const grpc::ServerContext& ctx, const
 
 grpc::Status GatewayServiceImpl::Approve(grpc::ServerContext* ctx, const v1::ApproveRequest* req,
                                          v1::ApproveResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = WithActingOperator(*ctx, *req);
   if (!r.ok()) return ToGrpcStatus(r.status());
   return Reply(core_->Approve(*r), out);
@@ -301,22 +313,26 @@ grpc::Status GatewayServiceImpl::Approve(grpc::ServerContext* ctx, const v1::App
 
 grpc::Status GatewayServiceImpl::Override(grpc::ServerContext* ctx, const v1::OverrideRequest* req,
                                           v1::OverrideResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = WithActingOperator(*ctx, *req);
   if (!r.ok()) return ToGrpcStatus(r.status());
   return Reply(core_->Override(*r), out);
 }
 
 grpc::Status GatewayServiceImpl::Pause(grpc::ServerContext*, const v1::PauseRequest* req, v1::PauseResponse*) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->episode_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("episode_id is required"));
   return ToGrpcStatus(core_->Pause(req->episode_id()));
 }
 
 grpc::Status GatewayServiceImpl::Resume(grpc::ServerContext*, const v1::ResumeRequest* req, v1::ResumeResponse*) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->episode_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("episode_id is required"));
   return ToGrpcStatus(core_->Resume(req->episode_id()));
 }
 
 grpc::Status GatewayServiceImpl::EStop(grpc::ServerContext*, const v1::EStopRequest* req, v1::EStopResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   // The id is kept in the latch file: it must be an id (empty = every robot).
   if (!req->robot_id().empty())
     if (absl::Status s = util::CheckIdentifier("robot_id", req->robot_id()); !s.ok()) return ToGrpcStatus(s);
@@ -326,6 +342,7 @@ grpc::Status GatewayServiceImpl::EStop(grpc::ServerContext*, const v1::EStopRequ
 
 grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext* ctx, const v1::ResetEStopRequest* req,
                                             v1::ResetEStopResponse*) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = WithActingOperator(*ctx, *req);
   if (!r.ok()) return ToGrpcStatus(r.status());
   return ToGrpcStatus(core_->ResetEStop(r->robot_id(), r->operator_id(), r->reason()));
@@ -333,6 +350,7 @@ grpc::Status GatewayServiceImpl::ResetEStop(grpc::ServerContext* ctx, const v1::
 
 grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1::WatchEpisodeRequest* req,
                                               grpc::ServerWriter<v1::WatchEpisodeResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return ToGrpcStatus(core_->Watch(
       *req,
       [writer](const v1::EpisodeEvent& ev) {
@@ -343,8 +361,9 @@ grpc::Status GatewayServiceImpl::WatchEpisode(grpc::ServerContext* ctx, const v1
       [ctx] { return ctx->IsCancelled(); }));
 }
 
-grpc::Status GatewayServiceImpl::ListRobots(grpc::ServerContext*, const v1::ListRobotsRequest*,
+grpc::Status GatewayServiceImpl::ListRobots(grpc::ServerContext*, const v1::ListRobotsRequest*req,
                                             v1::ListRobotsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   for (auto& r : core_->ListRobots()) *out->add_robots() = std::move(r);
   return grpc::Status::OK;
 }

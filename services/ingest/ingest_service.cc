@@ -1,6 +1,7 @@
 #include "services/ingest/ingest_service.h"
 
 #include "absl/strings/str_cat.h"
+#include "services/common/request_limits.h"
 #include "services/common/log_fields.h"
 #include "services/common/security.h"
 #include "services/common/server.h"
@@ -15,6 +16,7 @@ grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::Ser
   // A controller's certificate names its robot: it may stream only that robot's camera.
   const std::optional<PeerIdentity> caller = CallerIdentity(*ctx);
   while (reader->Read(&item)) {
+    if (grpc::Status size = CheckRequestSize(item); !size.ok()) return size;
     const v1::Frame& f = item.frame();
     ++frames;
     if (caller && caller->role == Role::kController && f.robot_id() != caller->name) {
@@ -40,6 +42,7 @@ grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::Ser
 
 grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest* req,
                                                v1::GetLatestFrameResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->robot_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("robot_id is required"));
   if (req->max_age_ms() < 0 || req->min_sequence() < 0)
     return ToGrpcStatus(absl::InvalidArgumentError("max_age_ms and min_sequence must not be negative"));
@@ -49,7 +52,8 @@ grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext*, const v1::G
   return grpc::Status::OK;
 }
 
-grpc::Status IngestServiceImpl::GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::GetStatsResponse* out) {
+grpc::Status IngestServiceImpl::GetStats(grpc::ServerContext*, const v1::GetStatsRequest*req, v1::GetStatsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   for (auto& s : engine_->AllStats()) *out->add_streams() = std::move(s);
   return grpc::Status::OK;
 }

@@ -1,6 +1,7 @@
 #include "services/labeler/labeler_service.h"
 
 #include "common/util/status_macros.h"
+#include "services/common/request_limits.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::services {
@@ -67,6 +68,7 @@ LabelerBackend MakeGrpcLabelerBackend(std::shared_ptr<v1::StoreService::StubInte
 
 grpc::Status LabelerServiceImpl::StartLabeling(grpc::ServerContext*, const v1::StartLabelingRequest* req,
                                                v1::StartLabelingResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Start(*req);
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);
@@ -75,6 +77,7 @@ grpc::Status LabelerServiceImpl::StartLabeling(grpc::ServerContext*, const v1::S
 
 grpc::Status LabelerServiceImpl::WatchLabeling(grpc::ServerContext* ctx, const v1::WatchLabelingRequest* req,
                                                grpc::ServerWriter<v1::WatchLabelingResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return ToGrpcStatus(engine_->Watch(
       req->job_id(),
       [&](const v1::LabelingJob& j) {
@@ -87,6 +90,7 @@ grpc::Status LabelerServiceImpl::WatchLabeling(grpc::ServerContext* ctx, const v
 
 grpc::Status LabelerServiceImpl::GetLabeling(grpc::ServerContext*, const v1::GetLabelingRequest* req,
                                              v1::GetLabelingResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Get(req->job_id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);
@@ -95,6 +99,7 @@ grpc::Status LabelerServiceImpl::GetLabeling(grpc::ServerContext*, const v1::Get
 
 grpc::Status LabelerServiceImpl::CancelLabeling(grpc::ServerContext*, const v1::CancelLabelingRequest* req,
                                                 v1::CancelLabelingResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Cancel(req->job_id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);

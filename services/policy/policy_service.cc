@@ -1,6 +1,7 @@
 #include "services/policy/policy_service.h"
 
 #include "common/util/status_macros.h"
+#include "services/common/request_limits.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::services {
@@ -47,33 +48,41 @@ static grpc::Status Reply(absl::StatusOr<T> r, U* out) {
 }
 
 grpc::Status PolicyServiceImpl::Predict(grpc::ServerContext*, const v1::PredictRequest* req, v1::PredictResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Predict(*req), out->mutable_decision());
 }
 grpc::Status PolicyServiceImpl::Explain(grpc::ServerContext*, const v1::ExplainRequest* req, v1::ExplainResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Explain(req->decision_id()), out->mutable_decision());
 }
 grpc::Status PolicyServiceImpl::Intervene(grpc::ServerContext*, const v1::InterveneRequest* req,
                                           v1::InterveneResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Intervene(*req), out->mutable_intervention());
 }
 grpc::Status PolicyServiceImpl::Diagnose(grpc::ServerContext*, const v1::DiagnoseRequest* req, v1::DiagnoseResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Diagnose(*req), out);
 }
 grpc::Status PolicyServiceImpl::Counterfactual(grpc::ServerContext*, const v1::CounterfactualRequest* req,
                                                v1::CounterfactualResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Counterfactual(*req), out);
 }
 grpc::Status PolicyServiceImpl::Export(grpc::ServerContext*, const v1::ExportRequest* req, v1::ExportResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   return Reply(engine_->Export(*req), out);
 }
 grpc::Status PolicyServiceImpl::ResetEpisode(grpc::ServerContext*, const v1::ResetEpisodeRequest* req,
                                              v1::ResetEpisodeResponse*) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->episode_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("episode_id is required"));
   engine_->ResetEpisode(req->episode_id());
   return grpc::Status::OK;
 }
 grpc::Status PolicyServiceImpl::ReloadTree(grpc::ServerContext*, const v1::ReloadTreeRequest* req,
                                             v1::ReloadTreeResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto m = engine_->Reload(req->task());
   if (!m.ok()) return ToGrpcStatus(m.status());
   out->set_model_version((*m)->version);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "services/common/request_limits.h"
 #include "services/common/server.h"
 #include "services/common/timestamp.h"
 
@@ -112,42 +113,49 @@ v1::AuditResponse ToResponse(const store::AuditPage& page) {
 
 grpc::Status StoreServiceImpl::PutConceptSet(grpc::ServerContext* ctx, const v1::PutConceptSetRequest* req,
                                              v1::PutConceptSetResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutConceptSet(req->concept_set()), out->mutable_concept_set());
 }
 
 grpc::Status StoreServiceImpl::FreezeConceptSet(grpc::ServerContext* ctx, const v1::FreezeConceptSetRequest* req,
                                                 v1::FreezeConceptSetResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->FreezeConceptSet(req->task(), req->version()), out->mutable_concept_set());
 }
 
 grpc::Status StoreServiceImpl::GetConceptSet(grpc::ServerContext* ctx, const v1::GetConceptSetRequest* req,
                                              v1::GetConceptSetResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetConceptSet(req->task(), req->version()), out->mutable_concept_set());
 }
 
 grpc::Status StoreServiceImpl::ListConceptSets(grpc::ServerContext* ctx, const v1::ListConceptSetsRequest* req,
                                                v1::ListConceptSetsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListConceptSets(req->task()), out->mutable_concept_sets());
 }
 
 grpc::Status StoreServiceImpl::PutSkillLibrary(grpc::ServerContext* ctx, const v1::PutSkillLibraryRequest* req,
                                                v1::PutSkillLibraryResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutSkillLibrary(req->library()), out->mutable_library());
 }
 
 grpc::Status StoreServiceImpl::GetSkillLibrary(grpc::ServerContext* ctx, const v1::GetSkillLibraryRequest* req,
                                                v1::GetSkillLibraryResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetSkillLibrary(req->task()), out->mutable_library());
 }
 
-grpc::Status StoreServiceImpl::ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest*,
+grpc::Status StoreServiceImpl::ListTasks(grpc::ServerContext* ctx, const v1::ListTasksRequest*req,
                                          v1::ListTasksResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListTasks(), out->mutable_tasks());
 }
@@ -183,6 +191,7 @@ absl::Status CheckImportPath(const std::string& root_dir, const std::string& req
 
 grpc::Status StoreServiceImpl::ImportEpisode(grpc::ServerContext* ctx, const v1::ImportEpisodeRequest* req,
                                              v1::ImportEpisodeResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   if (req->path().empty()) return ToGrpcStatus(absl::InvalidArgumentError("import_episode.path is empty"));
   if (!options_.import_root.empty())
@@ -191,34 +200,40 @@ grpc::Status StoreServiceImpl::ImportEpisode(grpc::ServerContext* ctx, const v1:
 }
 
 grpc::Status StoreServiceImpl::CreateEpisode(grpc::ServerContext* ctx, const v1::CreateEpisodeRequest* req, v1::CreateEpisodeResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->CreateEpisode(req->episode()), out->mutable_episode());
 }
 
 grpc::Status StoreServiceImpl::GetEpisode(grpc::ServerContext* ctx, const v1::GetEpisodeRequest* req,
                                           v1::GetEpisodeResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetEpisode(req->episode_id()), out->mutable_episode());
 }
 
 grpc::Status StoreServiceImpl::ListEpisodes(grpc::ServerContext* ctx, const v1::ListEpisodesRequest* req,
                                             v1::ListEpisodesResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListEpisodes(req->task(), req->split()), out->mutable_episodes());
 }
 
 grpc::Status StoreServiceImpl::PutFrame(grpc::ServerContext* ctx, const v1::PutFrameRequest* req, v1::PutFrameResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutFrame(req->frame()), out->mutable_frame());
 }
 
 grpc::Status StoreServiceImpl::GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req, v1::GetFrameResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetFrame(req->frame_id()), out->mutable_frame());
 }
 
 grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::ListFramesRequest* req,
                                           grpc::ServerWriter<v1::ListFramesResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   v1::ListFramesResponse item;
   absl::Status s = store_->ListFrames(ToFrameQuery(*req), [&](const v1::Frame& f) -> absl::Status {
@@ -231,6 +246,7 @@ grpc::Status StoreServiceImpl::ListFrames(grpc::ServerContext* ctx, const v1::Li
 
 grpc::Status StoreServiceImpl::PutLabels(grpc::ServerContext* ctx, const v1::PutLabelsRequest* req,
                                          v1::PutLabelsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   absl::StatusOr<int> n = store_->PutLabels(std::vector<v1::Label>(req->labels().begin(), req->labels().end()));
   if (!n.ok()) return ToGrpcStatus(n.status());
@@ -240,12 +256,14 @@ grpc::Status StoreServiceImpl::PutLabels(grpc::ServerContext* ctx, const v1::Put
 
 grpc::Status StoreServiceImpl::ListLabels(grpc::ServerContext* ctx, const v1::ListLabelsRequest* req,
                                           v1::ListLabelsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListLabels(req->episode_id(), req->annotator()), out->mutable_labels());
 }
 
 grpc::Status StoreServiceImpl::PutFeatures(grpc::ServerContext* ctx, const v1::PutFeaturesRequest* req,
                                            v1::PutFeaturesResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   absl::StatusOr<int> n =
       store_->PutFeatures(ToFeatureKey(req->encoder_id(), req->encoder_version()), ToFeatureVectors(req->features()));
@@ -256,6 +274,7 @@ grpc::Status StoreServiceImpl::PutFeatures(grpc::ServerContext* ctx, const v1::P
 
 grpc::Status StoreServiceImpl::GetFeatures(grpc::ServerContext* ctx, const v1::GetFeaturesRequest* req,
                                            v1::GetFeaturesResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   absl::StatusOr<store::FeatureLookup> got =
       store_->GetFeatures(ToFeatureKey(req->encoder_id(), req->encoder_version()),
@@ -267,6 +286,7 @@ grpc::Status StoreServiceImpl::GetFeatures(grpc::ServerContext* ctx, const v1::G
 
 grpc::Status StoreServiceImpl::PutModel(grpc::ServerContext* ctx, const v1::PutModelRequest* req,
                                         v1::PutModelResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   if (!req->has_model()) return ToGrpcStatus(absl::InvalidArgumentError("put_model.model is missing"));
   return Reply(store_->PutModel(req->info(), req->model(), req->activate()), out->mutable_model());
@@ -274,6 +294,7 @@ grpc::Status StoreServiceImpl::PutModel(grpc::ServerContext* ctx, const v1::PutM
 
 grpc::Status StoreServiceImpl::GetModel(grpc::ServerContext* ctx, const v1::GetModelRequest* req,
                                         v1::GetModelResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   if (!req->model_version().empty()) {
     absl::StatusOr<v1::GetModelResponse> r = store_->GetModel(req->model_version());
@@ -290,29 +311,34 @@ grpc::Status StoreServiceImpl::GetModel(grpc::ServerContext* ctx, const v1::GetM
 
 grpc::Status StoreServiceImpl::ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
                                           v1::ListModelsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListModels(req->task()), out->mutable_models());
 }
 
 grpc::Status StoreServiceImpl::ActivateModel(grpc::ServerContext* ctx, const v1::ActivateModelRequest* req,
                                              v1::ActivateModelResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->ActivateModel(req->model_version()), out->mutable_model());
 }
 
 grpc::Status StoreServiceImpl::PutDecision(grpc::ServerContext* ctx, const v1::PutDecisionRequest* req, v1::PutDecisionResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutDecision(req->decision()), out->mutable_decision());
 }
 
 grpc::Status StoreServiceImpl::GetDecision(grpc::ServerContext* ctx, const v1::GetDecisionRequest* req,
                                            v1::GetDecisionResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetDecision(req->decision_id()), out->mutable_decision());
 }
 
 grpc::Status StoreServiceImpl::Audit(grpc::ServerContext* ctx, const v1::AuditRequest* req,
                                      grpc::ServerWriter<v1::AuditResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   absl::StatusOr<store::AuditQuery> query = ToAuditQuery(*req);
   if (!query.ok()) return ToGrpcStatus(query.status());
@@ -323,8 +349,9 @@ grpc::Status StoreServiceImpl::Audit(grpc::ServerContext* ctx, const v1::AuditRe
   return ToGrpcStatus(s);
 }
 
-grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::BackupRequest*,
+grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::BackupRequest*req,
                                       grpc::ServerWriter<v1::BackupResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   char tmpl[] = "/tmp/ct_store_backup_XXXXXX";
   if (mkdtemp(tmpl) == nullptr) return ToGrpcStatus(absl::UnavailableError("cannot create a directory for the backup"));
@@ -353,18 +380,21 @@ grpc::Status StoreServiceImpl::Backup(grpc::ServerContext* ctx, const v1::Backup
 
 grpc::Status StoreServiceImpl::PutIntervention(grpc::ServerContext* ctx, const v1::PutInterventionRequest* req,
                                                v1::PutInterventionResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutIntervention(req->intervention()), out->mutable_intervention());
 }
 
 grpc::Status StoreServiceImpl::PutLabelAnswer(grpc::ServerContext* ctx, const v1::PutLabelAnswerRequest* req,
                                               v1::PutLabelAnswerResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutLabelAnswer(req->answer()), out->mutable_answer());
 }
 
 grpc::Status StoreServiceImpl::FindLabelAnswer(grpc::ServerContext* ctx, const v1::FindLabelAnswerRequest* req,
                                                v1::FindLabelAnswerResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   auto found = store_->FindLabelAnswer({.task = req->task(),
                                         .image_sha256 = req->image_sha256(),
@@ -378,59 +408,69 @@ grpc::Status StoreServiceImpl::FindLabelAnswer(grpc::ServerContext* ctx, const v
 
 grpc::Status StoreServiceImpl::ListLabelAnswers(grpc::ServerContext* ctx, const v1::ListLabelAnswersRequest* req,
                                                 v1::ListLabelAnswersResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListLabelAnswers(req->episode_id(), req->annotator()), out->mutable_answers());
 }
 
 grpc::Status StoreServiceImpl::ListInterventions(grpc::ServerContext* ctx, const v1::ListInterventionsRequest* req,
                                                  v1::ListInterventionsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListInterventions(req->decision_id()), out->mutable_interventions());
 }
 
 grpc::Status StoreServiceImpl::PutCounterfactual(grpc::ServerContext* ctx, const v1::PutCounterfactualRequest* req,
                                                  v1::PutCounterfactualResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutCounterfactual(req->counterfactual()), out->mutable_counterfactual());
 }
 
 grpc::Status StoreServiceImpl::ListCounterfactuals(grpc::ServerContext* ctx, const v1::ListCounterfactualsRequest* req,
                                                    v1::ListCounterfactualsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListCounterfactuals(req->decision_id()), out->mutable_counterfactuals());
 }
 
 grpc::Status StoreServiceImpl::PutOverride(grpc::ServerContext* ctx, const v1::PutOverrideRequest* req, v1::PutOverrideResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutOverride(req->record()), out->mutable_record());
 }
 
 grpc::Status StoreServiceImpl::ListOverrides(grpc::ServerContext* ctx, const v1::ListOverridesRequest* req,
                                              v1::ListOverridesResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListOverrides(req->decision_id()), out->mutable_overrides());
 }
 
 grpc::Status StoreServiceImpl::PutCommand(grpc::ServerContext* ctx, const v1::PutCommandRequest* req,
                                           v1::PutCommandResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutCommand(req->command()), out->mutable_command());
 }
 
 grpc::Status StoreServiceImpl::ListCommands(grpc::ServerContext* ctx, const v1::ListCommandsRequest* req,
                                             v1::ListCommandsResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return ReplyList(store_->ListCommands(req->episode_id(), req->decision_id(), req->unresolved_only()), out->mutable_commands());
 }
 
 grpc::Status StoreServiceImpl::PutEpisodeReport(grpc::ServerContext* ctx, const v1::PutEpisodeReportRequest* req,
                                                 v1::PutEpisodeReportResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->PutEpisodeReport(req->report()), out->mutable_report());
 }
 
 grpc::Status StoreServiceImpl::GetEpisodeReport(grpc::ServerContext* ctx, const v1::GetEpisodeReportRequest* req,
                                                 v1::GetEpisodeReportResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   CT_STORE_CHECK_CALL(ctx);
   return Reply(store_->GetEpisodeReport(req->episode_id()), out->mutable_report());
 }

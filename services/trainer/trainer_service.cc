@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/util/status_macros.h"
+#include "services/common/request_limits.h"
 #include "services/common/rpc.h"
 
 namespace concepttree::services {
@@ -96,6 +97,7 @@ TrainerBackend MakeGrpcTrainerBackend(std::shared_ptr<v1::StoreService::StubInte
 
 grpc::Status TrainerServiceImpl::StartTraining(grpc::ServerContext*, const v1::StartTrainingRequest* req,
                                                v1::StartTrainingResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Start(*req);
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);
@@ -104,6 +106,7 @@ grpc::Status TrainerServiceImpl::StartTraining(grpc::ServerContext*, const v1::S
 
 grpc::Status TrainerServiceImpl::WatchJob(grpc::ServerContext* ctx, const v1::WatchJobRequest* req,
                                           grpc::ServerWriter<v1::WatchJobResponse>* writer) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   const absl::Status s = engine_->Watch(
       req->job_id(),
       [&](const v1::TrainingJob& j) {
@@ -117,6 +120,7 @@ grpc::Status TrainerServiceImpl::WatchJob(grpc::ServerContext* ctx, const v1::Wa
 
 grpc::Status TrainerServiceImpl::CancelJob(grpc::ServerContext*, const v1::CancelJobRequest* req,
                                            v1::CancelJobResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Cancel(req->job_id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);
@@ -124,6 +128,7 @@ grpc::Status TrainerServiceImpl::CancelJob(grpc::ServerContext*, const v1::Cance
 }
 
 grpc::Status TrainerServiceImpl::GetJob(grpc::ServerContext*, const v1::GetJobRequest* req, v1::GetJobResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   auto r = engine_->Get(req->job_id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   *out->mutable_job() = std::move(*r);
@@ -132,6 +137,7 @@ grpc::Status TrainerServiceImpl::GetJob(grpc::ServerContext*, const v1::GetJobRe
 
 grpc::Status TrainerServiceImpl::DeployModel(grpc::ServerContext*, const v1::DeployModelRequest* req,
                                           v1::DeployModelResponse* out) {
+  if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->model_version().empty()) return ToGrpcStatus(absl::InvalidArgumentError("model_version is required"));
   auto r = engine_->Activate(req->model_version());
   if (!r.ok()) return ToGrpcStatus(r.status());

@@ -68,3 +68,8 @@ ct_add_test(NAME tls_rotation_test SOURCES tls_rotation_test.cc LIBS ct_test_sta
 if(TARGET tls_rotation_test AND TARGET store_service)
   add_dependencies(tls_rotation_test store_service)
 endif()
+# Per-RPC request size limits, in the table and at a real store.
+ct_add_test(NAME request_limits_test SOURCES request_limits_test.cc LIBS ct_test_stack ct_grpc LABELS "service")
+if(TARGET request_limits_test AND TARGET store_service)
+  add_dependencies(request_limits_test store_service)
+endif()
