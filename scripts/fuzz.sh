@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # libFuzzer on the parsers that take bytes from outside (issue 10): image decode and
-# preprocessing, the model file, CSV, episode.json, ingest's camera frames and the gateway's, policy's and store's request handling. Builds build-fuzz/ with Debian's clang
+# preprocessing, the model file, CSV, episode.json, ingest's camera frames and the gateway's, policy's, store's, concept service's and trainer's request handling. Builds build-fuzz/ with Debian's clang
 # (ASan + UBSan + fuzzer coverage), then runs each target for SECONDS on a copy of its corpus
 # (tests/fuzz/corpus/<target>/, the seeds in the repository stay as they are).
 #
@@ -15,7 +15,7 @@ seconds=${1:-60}
 shift || true
 [[ "$seconds" =~ ^[0-9]+$ && "$seconds" -gt 0 ]] || { echo "fuzz.sh: SECONDS must be a positive integer, got '$seconds'" >&2; exit 2; }
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_image fuzz_model_file fuzz_csv fuzz_vlm_reply fuzz_episode_json fuzz_ingest_frames fuzz_gateway_requests fuzz_policy_requests fuzz_store_requests)
+[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_image fuzz_model_file fuzz_csv fuzz_vlm_reply fuzz_episode_json fuzz_ingest_frames fuzz_gateway_requests fuzz_policy_requests fuzz_store_requests fuzz_concept_requests fuzz_trainer_requests)
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ is not installed (apt-get install clang)" >&2; exit 1; }
 
 build=${CT_FUZZ_BUILD_DIR:-build-fuzz}

@@ -34,3 +34,11 @@ endif()
 if(TARGET ct_store_service)
   ct_add_fuzzer(fuzz_store_requests LIBS ct_store_service ct_store)
 endif()
+# The concept service's request handling, in-process with the classic encoder and a toy model.
+if(TARGET ct_concept_service)
+  ct_add_fuzzer(fuzz_concept_requests LIBS ct_concept_service ct_concept_core ct_pipeline)
+endif()
+# The trainer service's request handling, in-process over an in-memory store.
+if(TARGET ct_trainer_service)
+  ct_add_fuzzer(fuzz_trainer_requests LIBS ct_trainer_service ct_trainer_core)
+endif()

@@ -1,0 +1,127 @@
+#!/usr/bin/env bash
+# The library benchmarks beside their peers in one run, written to docs/BENCHMARKS.md
+# (issue 12): tree fit / predict against scikit-learn on the same data (identity checked
+# first), concept-layer training, the classic encoder, and ResNet-18's forward pass in OpenCV
+# dnn against PyTorch eager on the same input and threads. Every figure is a ratio or a time
+# measured in this run on this machine; rows the script cannot measure yet say so.
+#
+#   scripts/bench.sh [--out docs/BENCHMARKS.md] [--threads 1]
+#
+# Not part of scripts/test.sh (no timed assertions in the suite). About 5 min on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=docs/BENCHMARKS.md
+threads=1
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --out) out=$2; shift 2 ;;
+    --threads) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || { echo "bench.sh: --threads needs a positive integer" >&2; exit 2; }
+      threads=$2; shift 2 ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+build=${CT_BUILD_DIR:-build}
+py=/usr/bin/python3
+export CCACHE_DIR=${CCACHE_DIR:-$PWD/.ccache}
+[[ -f $build/CMakeCache.txt ]] || cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake --build "$build" --target tree_bench concept_layer_bench perception_bench onnx_bench >/dev/null
+work=$(mktemp -d /tmp/ct-bench.XXXXXX)
+trap 'rm -rf "$work"' EXIT
+
+echo "== tree: data and scikit-learn's timing (bench/tree_bench_data.py)"
+$py bench/tree_bench_data.py --out "$work/tree" > "$work/sklearn.json"
+echo "== tree: ours on the same data (identity with sklearn checked first)"
+CT_TREE_BENCH_DATA="$work/tree" "$build/bin/tree_bench" --benchmark_format=json --benchmark_out="$work/tree.json" \
+  --benchmark_out_format=json > "$work/tree.txt"
+grep -q "identical to sklearn: yes" "$work/tree.txt" || { cat "$work/tree.txt" >&2; echo "bench.sh: the tree differs from sklearn's" >&2; exit 1; }
+echo "== concept layer, classic encoder"
+"$build/bin/concept_layer_bench" --benchmark_out="$work/concept.json" --benchmark_out_format=json >/dev/null
+"$build/bin/perception_bench" --benchmark_filter=ClassicEncoder --benchmark_out="$work/perception.json" \
+  --benchmark_out_format=json >/dev/null
+echo "== ResNet-18 forward: OpenCV dnn against PyTorch eager, $threads thread(s)"
+$py scripts/export_resnet18.py --random-init 0 --out "$work/resnet18.onnx" > "$work/export.txt" 2>&1 \
+  || { cat "$work/export.txt" >&2; exit 1; }
+CT_BENCH_ONNX="$work/resnet18.onnx" CT_BENCH_THREADS=$threads "$build/bin/onnx_bench" \
+  --benchmark_out="$work/onnx.json" --benchmark_out_format=json >/dev/null
+$py bench/torch_forward_timing.py --threads "$threads" --seconds 5 > "$work/torch.json"
+
+$py - "$work" "$out" "$threads" <<'PY'
+import datetime, json, os, platform, subprocess, sys
+work, out, threads = sys.argv[1], sys.argv[2], int(sys.argv[3])
+def bench(name):
+    with open(os.path.join(work, name)) as f:
+        return {b["name"]: b for b in json.load(f)["benchmarks"]}
+def ms(b):
+    scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
+    return b["real_time"] * scale
+sk = json.load(open(os.path.join(work, "sklearn.json")))
+tree = bench("tree.json")
+concept = bench("concept.json")
+perc = bench("perception.json")
+onnx = bench("onnx.json")
+torch = json.load(open(os.path.join(work, "torch.json")))
+rows = sk["rows"]
+fit = ms(tree["BM_TreeFit"]); sk_fit = sk["sklearn_fit_s_min"] * 1e3
+pred_all = ms(tree["BM_TreePredictAll"]); sk_pred = sk["sklearn_predict_all_s_min"] * 1e3
+one_ns = ms(tree["BM_TreeDecisionPathOne"]) * 1e6
+paper = [b for n, b in concept.items() if n.startswith("BM_ConceptLayerTrain/2750/512/20/8/1000")][0]
+big = [b for n, b in concept.items() if n.startswith("BM_ConceptLayerTrain/1750/17920")][0]
+classic = ms(perc["BM_ClassicEncoder"])
+cv = ms(onnx["BM_OnnxForward"]); th = torch["median_ms"]
+def status(ok): return "met" if ok else "**missed**"
+cpu = "unknown"
+try:
+    cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")][0]
+except Exception:
+    pass
+table = [
+    ("tree fit, %d rows x %d, %d classes, depth 7 (identical tree)" % (rows, sk["features"], sk["classes"]),
+     "≥ 10× faster than sklearn", "%.0f ms" % fit, "sklearn 1.2.1: %.0f ms" % sk_fit, "%.2f× faster" % (sk_fit / fit),
+     status(sk_fit / fit >= 10)),
+    ("tree predict, one row (decision path)", "≤ 100 ns", "%.0f ns" % one_ns,
+     "sklearn predict one row: %.0f µs" % (sk["sklearn_predict_one_s"] * 1e6), "%.0f× faster" % (sk["sklearn_predict_one_s"] * 1e9 / one_ns),
+     status(one_ns <= 100)),
+    ("tree predict, batch of %d rows, per row" % rows, "≥ 10× sklearn", "%.1f ns" % (pred_all * 1e6 / rows),
+     "sklearn: %.1f ns" % (sk_pred * 1e6 / rows), "%.2f× faster" % (sk_pred / pred_all), status(sk_pred / pred_all >= 10)),
+    ("concept layer, 1000 Adam steps, batch 512, d = 512, M = 20 (N = 2750)", "≤ 2 s", "%.2f s" % (ms(paper) / 1e3),
+     "—", "—", status(ms(paper) <= 2000)),
+    ("concept layer, 100 steps at d = 17,920 (the pretrained pyramid), M = 11", "reported", "%.2f s (%.1f ms/step)" % (ms(big) / 1e3, big.get("ms_per_step", 0)),
+     "—", "—", "reported"),
+    ("classic encoder, one 256×256 frame", "≤ 2 ms", "%.2f ms" % classic, "—", "—", status(classic <= 2)),
+    ("ResNet-18 forward, 1×3×224×224, %d thread(s): OpenCV 4.6 dnn vs PyTorch %s eager" % (threads, torch["torch_version"]),
+     "≤ 1.0× torch's time", "%.1f ms" % cv, "torch: %.1f ms (median of %d)" % (th, torch["runs"]), "%.2f× torch's time" % (cv / th),
+     status(cv / th <= 1.0)),
+]
+not_built = [
+    ("training job over RPC, features cached / cold", "≤ 10 s / reported"),
+    ("decision over gRPC, frame in at ingest → command at the controller, classic, one robot", "p50 ≤ 5 ms, p99 ≤ 10 ms"),
+    ("the same with ResNet-18", "p99 ≤ 60 ms"),
+    ("simulated robots at 10 Hz through the whole path, 0 errors, p99 ≤ 100 ms", "≥ 32"),
+    ("the policy service alone, same bound", "≥ 64"),
+    ("store: frames per second ingested with durable commits", "reported"),
+]
+now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+with open(out, "w") as f:
+    f.write("# Benchmarks\n\n")
+    f.write("Generated by `scripts/bench.sh --threads %d` on %s: %s, %d cores, %s. Every ratio compares two\n"
+            "programs run one after the other in this run on this machine (shared, so expect a few percent of noise).\n"
+            "The tree's identity with scikit-learn's is checked before it is timed.\n\n" % (threads, now, cpu, os.cpu_count(), platform.platform()))
+    f.write("| figure | goal (issue 12) | ours | peer | ratio | |\n|---|---|---|---|---|---|\n")
+    for r in table:
+        f.write("| " + " | ".join(r) + " |\n")
+    f.write("\n## Rows the script does not measure yet\n\n"
+            "These need `ctree bench decide` (robots driven through the running stack with per-hop times), which is not\n"
+            "built yet. The figures measured so far by other means are in docs/RELIABILITY.md (the load test: 4 robots at\n"
+            "10 Hz for 300 s, 0 errors, p50 21 ms / p99 374 ms through the whole path) and docs/DEPLOY.md (the policy\n"
+            "service alone holds 32 robots at 10 Hz with p99 75 ms).\n\n| figure | goal |\n|---|---|\n")
+    for r in not_built:
+        f.write("| " + " | ".join(r) + " |\n")
+    f.write("\n## Commands\n\n```\n/usr/bin/python3 bench/tree_bench_data.py --out DIR          # data, sklearn's timing and tree\n"
+            "CT_TREE_BENCH_DATA=DIR build/bin/tree_bench               # ours; checks identity first\n"
+            "build/bin/concept_layer_bench\nbuild/bin/perception_bench --benchmark_filter=ClassicEncoder\n"
+            "/usr/bin/python3 scripts/export_resnet18.py --random-init 0 --out R.onnx\n"
+            "CT_BENCH_ONNX=R.onnx CT_BENCH_THREADS=%d build/bin/onnx_bench\n"
+            "/usr/bin/python3 bench/torch_forward_timing.py --threads %d\n```\n" % (threads, threads))
+print(open(out).read())
+PY
