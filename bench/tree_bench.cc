@@ -76,6 +76,18 @@ void BM_TreePredictAll(benchmark::State& state) {
 }
 BENCHMARK(BM_TreePredictAll)->Unit(benchmark::kMillisecond);
 
+void BM_TreePredictOne(benchmark::State& state) {
+  const auto& d = Data();
+  auto m = *ct::tree::FitDecisionTree(d, Options());
+  const int nf = d.num_features();
+  int64_t r = 0;
+  for (auto _ : state) {
+    auto p = m.Predict(std::span<const double>(&d.values[(r++ % d.num_rows()) * nf], nf));
+    benchmark::DoNotOptimize(p);
+  }
+}
+BENCHMARK(BM_TreePredictOne);
+
 void BM_TreeDecisionPathOne(benchmark::State& state) {
   const auto& d = Data();
   auto m = *ct::tree::FitDecisionTree(d, Options());

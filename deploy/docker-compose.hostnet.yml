@@ -10,39 +10,39 @@ x-hostnet: &hostnet
 services:
   store:
     <<: *hostnet
-    entrypoint: ["store_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_STORE:-53054}",
+    entrypoint: ["store_service", "--config", "/config/container-store.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_STORE:-53054}",
                  "--db", "/data/store.db", "--sync_full"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_STORE:-53054}"}
   concept:
     <<: *hostnet
-    entrypoint: ["concept_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_CONCEPT:-53052}",
+    entrypoint: ["concept_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_CONCEPT:-53052}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_CONCEPT:-53052}"}
   policy:
     <<: *hostnet
-    entrypoint: ["policy_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_POLICY:-53053}",
+    entrypoint: ["policy_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_POLICY:-53053}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}", "--concept_service", "127.0.0.1:${CT_PORT_CONCEPT:-53052}"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_POLICY:-53053}"}
   ingest:
     <<: *hostnet
-    entrypoint: ["ingest_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_INGEST:-53051}",
+    entrypoint: ["ingest_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_INGEST:-53051}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_INGEST:-53051}"}
   trainer:
     <<: *hostnet
-    entrypoint: ["trainer_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_TRAINER:-53055}",
+    entrypoint: ["trainer_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_TRAINER:-53055}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}", "--concept_service", "127.0.0.1:${CT_PORT_CONCEPT:-53052}",
                  "--policy", "127.0.0.1:${CT_PORT_POLICY:-53053}"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_TRAINER:-53055}"}
   gateway:
     <<: *hostnet
-    entrypoint: ["gateway_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_GATEWAY:-53056}",
+    entrypoint: ["gateway_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_GATEWAY:-53056}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}", "--policy", "127.0.0.1:${CT_PORT_POLICY:-53053}",
                  "--ingest", "127.0.0.1:${CT_PORT_INGEST:-53051}", "--estop_state", "/data/gateway_estop.json"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_GATEWAY:-53056}"}
   labeler:
     <<: *hostnet
-    entrypoint: ["labeler_service", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_LABELER:-53057}",
+    entrypoint: ["labeler_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "127.0.0.1:${CT_PORT_LABELER:-53057}",
                  "--store", "127.0.0.1:${CT_PORT_STORE:-53054}"]
     environment: {CT_HEALTH_ADDR: "127.0.0.1:${CT_PORT_LABELER:-53057}"}
   # The recording robot (train variation) with the simulated VLM's OpenAI-compatible endpoint.

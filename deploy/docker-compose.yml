@@ -15,44 +15,45 @@ x-service: &service
   volumes:
     - ct-data:/data
     - ${CT_CERTS:-./certs}:/certs:ro
+    - ./config:/config:ro         # container-store.textproto, container-service.textproto
 x-healthy: &healthy
   condition: service_healthy
 services:
   store:
     <<: *service
-    entrypoint: ["store_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50054", "--db", "/data/store.db",
+    entrypoint: ["store_service", "--config", "/config/container-store.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50054", "--db", "/data/store.db",
                  "--sync_full"]
     environment: {CT_HEALTH_ADDR: "store:50054", CT_TLS_DIR: /certs, CT_IDENTITY: store}
     ports: ["127.0.0.1:50054:50054"]
   concept:
     <<: *service
-    entrypoint: ["concept_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50052", "--store", "store:50054"]
+    entrypoint: ["concept_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50052", "--store", "store:50054"]
     environment: {CT_HEALTH_ADDR: "concept:50052", CT_TLS_DIR: /certs, CT_IDENTITY: concept}
     ports: ["127.0.0.1:50052:50052"]
     depends_on: {store: *healthy}
   policy:
     <<: *service
-    entrypoint: ["policy_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50053", "--store", "store:50054",
+    entrypoint: ["policy_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50053", "--store", "store:50054",
                  "--concept_service", "concept:50052"]
     environment: {CT_HEALTH_ADDR: "policy:50053", CT_TLS_DIR: /certs, CT_IDENTITY: policy}
     ports: ["127.0.0.1:50053:50053"]
     depends_on: {store: *healthy, concept: *healthy}
   ingest:
     <<: *service
-    entrypoint: ["ingest_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50051", "--store", "store:50054"]
+    entrypoint: ["ingest_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50051", "--store", "store:50054"]
     environment: {CT_HEALTH_ADDR: "ingest:50051", CT_TLS_DIR: /certs, CT_IDENTITY: ingest}
     ports: ["127.0.0.1:50051:50051"]
     depends_on: {store: *healthy}
   trainer:
     <<: *service
-    entrypoint: ["trainer_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50055", "--store", "store:50054",
+    entrypoint: ["trainer_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50055", "--store", "store:50054",
                  "--concept_service", "concept:50052", "--policy", "policy:50053"]
     environment: {CT_HEALTH_ADDR: "trainer:50055", CT_TLS_DIR: /certs, CT_IDENTITY: trainer}
     ports: ["127.0.0.1:50055:50055"]
     depends_on: {store: *healthy, concept: *healthy, policy: *healthy}
   gateway:
     <<: *service
-    entrypoint: ["gateway_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50056", "--store", "store:50054",
+    entrypoint: ["gateway_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50056", "--store", "store:50054",
                  "--policy", "policy:50053", "--ingest", "ingest:50051",
                  "--estop_state", "/data/gateway_estop.json"]
     environment: {CT_HEALTH_ADDR: "gateway:50056", CT_TLS_DIR: /certs, CT_IDENTITY: gateway}
@@ -60,7 +61,7 @@ services:
     depends_on: {store: *healthy, policy: *healthy, ingest: *healthy}
   labeler:
     <<: *service
-    entrypoint: ["labeler_service", "--tls_dir", "/certs", "--listen", "0.0.0.0:50057", "--store", "store:50054"]
+    entrypoint: ["labeler_service", "--config", "/config/container-service.textproto", "--tls_dir", "/certs", "--listen", "0.0.0.0:50057", "--store", "store:50054"]
     environment: {CT_HEALTH_ADDR: "labeler:50057", CT_TLS_DIR: /certs, CT_IDENTITY: labeler}
     ports: ["127.0.0.1:50057:50057"]
     depends_on: {store: *healthy}

@@ -49,9 +49,16 @@ $py bench/torch_forward_timing.py --threads "$threads" --seconds 5 > "$work/torc
 $py - "$work" "$out" "$threads" <<'PY'
 import datetime, json, os, platform, subprocess, sys
 work, out, threads = sys.argv[1], sys.argv[2], int(sys.argv[3])
+class Results(dict):
+    """Benchmarks by name; a lookup takes the name without Google Benchmark's "/min_time:..." suffixes."""
+    def __getitem__(self, key):
+        for name, b in self.items():
+            if name == key or name.startswith(key + "/"):
+                return b
+        raise KeyError(key + " is not among " + ", ".join(self))
 def bench(name):
     with open(os.path.join(work, name)) as f:
-        return {b["name"]: b for b in json.load(f)["benchmarks"]}
+        return Results((b["name"], b) for b in json.load(f)["benchmarks"])
 def ms(b):
     scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
     return b["real_time"] * scale
@@ -64,7 +71,8 @@ torch = json.load(open(os.path.join(work, "torch.json")))
 rows = sk["rows"]
 fit = ms(tree["BM_TreeFit"]); sk_fit = sk["sklearn_fit_s_min"] * 1e3
 pred_all = ms(tree["BM_TreePredictAll"]); sk_pred = sk["sklearn_predict_all_s_min"] * 1e3
-one_ns = ms(tree["BM_TreeDecisionPathOne"]) * 1e6
+one_ns = ms(tree["BM_TreePredictOne"]) * 1e6
+path_ns = ms(tree["BM_TreeDecisionPathOne"]) * 1e6
 paper = [b for n, b in concept.items() if n.startswith("BM_ConceptLayerTrain/2750/512/20/8/1000")][0]
 big = [b for n, b in concept.items() if n.startswith("BM_ConceptLayerTrain/1750/17920")][0]
 classic = ms(perc["BM_ClassicEncoder"])
@@ -79,9 +87,11 @@ table = [
     ("tree fit, %d rows x %d, %d classes, depth 7 (identical tree)" % (rows, sk["features"], sk["classes"]),
      "≥ 10× faster than sklearn", "%.0f ms" % fit, "sklearn 1.2.1: %.0f ms" % sk_fit, "%.2f× faster" % (sk_fit / fit),
      status(sk_fit / fit >= 10)),
-    ("tree predict, one row (decision path)", "≤ 100 ns", "%.0f ns" % one_ns,
+    ("tree predict, one row in-process", "≤ 100 ns", "%.0f ns" % one_ns,
      "sklearn predict one row: %.0f µs" % (sk["sklearn_predict_one_s"] * 1e6), "%.0f× faster" % (sk["sklearn_predict_one_s"] * 1e9 / one_ns),
      status(one_ns <= 100)),
+    ("tree decision path of one row (nodes, thresholds, margins: what a decision stores)", "reported", "%.0f ns" % path_ns,
+     "—", "—", "reported"),
     ("tree predict, batch of %d rows, per row" % rows, "≥ 10× sklearn", "%.1f ns" % (pred_all * 1e6 / rows),
      "sklearn: %.1f ns" % (sk_pred * 1e6 / rows), "%.2f× faster" % (sk_pred / pred_all), status(sk_pred / pred_all >= 10)),
     ("concept layer, 1000 Adam steps, batch 512, d = 512, M = 20 (N = 2750)", "≤ 2 s", "%.2f s" % (ms(paper) / 1e3),
@@ -110,6 +120,14 @@ with open(out, "w") as f:
     f.write("| figure | goal (issue 12) | ours | peer | ratio | |\n|---|---|---|---|---|---|\n")
     for r in table:
         f.write("| " + " | ".join(r) + " |\n")
+    f.write("\n## What stands in the way of the missed goals\n\n"
+            "* **Tree fit.** About two thirds of the fit is the in-node sort that scikit-learn's exact tie order needs\n"
+            "  (docs/TREE.md). Issue 12's design, a fast split search that falls back to the exact path only near a tie,\n"
+            "  is not built yet.\n"
+            "* **Tree predict, batch.** Rows are predicted one call at a time over the flat node array; there is no\n"
+            "  batched, cache-blocked traversal yet.\n"
+            "* **ResNet-18 in OpenCV dnn.** OpenCV 4.6's CPU convolutions against PyTorch 1.13's on one\n"
+            "  thread; the pretrained path's encode cost is dominated by it.\n")
     f.write("\n## Rows the script does not measure yet\n\n"
             "These need `ctree bench decide` (robots driven through the running stack with per-hop times), which is not\n"
             "built yet. The figures measured so far by other means are in docs/RELIABILITY.md (the load test: 4 robots at\n"

@@ -140,14 +140,20 @@ with open(os.path.join(K8S, "jobs", "train-job.yaml")) as f:
 check(job["kind"] == "Job" and "generateName" in job["metadata"], "jobs/train-job.yaml: a Job with generateName")
 check_pod("Job", "train", job["spec"]["template"]["spec"], set())
 
-for cfg in sorted(os.listdir(os.path.join(K8S, "base", "config"))):
-    with open(os.path.join(K8S, "base", "config", cfg), "rb") as f:
+configs = [os.path.join(K8S, "base", "config", c) for c in sorted(os.listdir(os.path.join(K8S, "base", "config")))]
+configs += [os.path.join(SRC, "deploy", "config", c) for c in sorted(os.listdir(os.path.join(SRC, "deploy", "config")))]
+for name in ("store", "service"):  # compose's files and the ConfigMap's are one configuration
+    with open(os.path.join(K8S, "base", "config", name + ".textproto")) as a, \
+            open(os.path.join(SRC, "deploy", "config", "container-" + name + ".textproto")) as b:
+        check(a.read() == b.read(), f"deploy/k8s/base/config/{name}.textproto differs from deploy/config/container-{name}.textproto")
+for cfg in configs:
+    with open(cfg, "rb") as f:
         r = subprocess.run(["protoc", "--encode=concepttree.v1.ServiceConfig", "-I", os.path.join(SRC, "proto"),
                             "concepttree/v1/config.proto"], stdin=f, capture_output=True, timeout=30)
-    check(r.returncode == 0, f"config/{cfg} is not a ServiceConfig: {r.stderr.decode()[:300]}")
+    check(r.returncode == 0, f"{cfg} is not a ServiceConfig: {r.stderr.decode()[:300]}")
 
 if failures:
     print("\n".join("FAIL " + f for f in failures))
     sys.exit(1)
 print(f"ok: base {sum(map(len, base.values()))} objects, dev {sum(map(len, dev.values()))} objects, "
-      f"the training Job, {len(os.listdir(os.path.join(K8S, 'base', 'config')))} service configs")
+      f"the training Job, {len(configs)} service configs")
