@@ -14,7 +14,7 @@ spec:
       containers:
         - name: store
           image: concepttree:dev
-          command: ["store_service", "--tls_dir", "/certs", "--identity", "store", "--config", "/config/store.textproto", "--sync_full"]
+          command: ["store_service", "--tls_dir", "/certs", "--identity", "store", "--config", "/config/store.textproto", "--listen", "0.0.0.0:50054", "--sync_full"]
           ports: [{containerPort: 50054, name: grpc}]
           readinessProbe: {exec: {command: ["ctree", "health", "127.0.0.1:50054", "--tls-dir", "/certs", "--identity", "store"]}, periodSeconds: 5, timeoutSeconds: 4}
           livenessProbe: {exec: {command: ["ctree", "health", "127.0.0.1:50054", "--tls-dir", "/certs", "--identity", "store"]}, initialDelaySeconds: 20, periodSeconds: 10, timeoutSeconds: 4, failureThreshold: 3}
