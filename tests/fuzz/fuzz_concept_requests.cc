@@ -18,6 +18,7 @@
 #include "services/common/server.h"
 #include "services/concept/concept_service.h"
 #include "tests/fuzz/request_fuzzing.h"
+#include "tests/fuzz/toy_model_source.h"
 
 namespace {
 
@@ -26,7 +27,7 @@ namespace pipeline = concepttree::pipeline;
 namespace fuzzing = concepttree::fuzzing;
 using concepttree::services::ConceptServiceImpl;
 
-v1::GetModelResponse TrainToyModel() {
+absl::StatusOr<v1::ModelFile> TrainToyModel() {
   auto enc = concepttree::encoder::CreateEncoder(concepttree::encoder::EncoderSpec{});
   if (!enc.ok()) std::abort();
   const int dim = (*enc)->dim();
@@ -55,33 +56,12 @@ v1::GetModelResponse TrainToyModel() {
   info.set_id((*enc)->id());
   info.set_version((*enc)->version());
   info.set_dim(dim);
-  auto mf = pipeline::TrainConceptTree(eps, {"door_open", "bread_inside", "bread_on_plate"}, "toy", info, opt);
-  if (!mf.ok()) {
-    std::fprintf(stderr, "fuzz_concept_requests: %s\n", std::string(mf.status().message()).c_str());
-    std::abort();
-  }
-  v1::GetModelResponse m;
-  m.mutable_info()->set_model_version("toy-1");
-  m.mutable_info()->set_task("toy");
-  *m.mutable_model() = *std::move(mf);
-  return m;
+  return pipeline::TrainConceptTree(eps, {"door_open", "bread_inside", "bread_on_plate"}, "toy", info, opt);
 }
-
-class ToySource : public concepttree::services::ModelSource {
- public:
-  absl::StatusOr<v1::GetModelResponse> Fetch(const std::string& task, const std::string& version) override {
-    if (task != "toy" && !task.empty()) return absl::NotFoundError("no model for task '" + task + "'");
-    if (!version.empty() && version != "toy-1") return absl::NotFoundError("no model '" + version + "'");
-    return model_;
-  }
-
- private:
-  const v1::GetModelResponse model_ = TrainToyModel();
-};
 
 ConceptServiceImpl& Service() {
   static ConceptServiceImpl* impl = [] {
-    static ToySource source;
+    static fuzzing::ToyModelSource source("fuzz_concept_requests", TrainToyModel());
     static concepttree::services::ConceptEngine engine(&source);
     // Nothing listens on port 1: a stored frame's lookup fails fast with UNAVAILABLE.
     auto store = v1::StoreService::NewStub(concepttree::services::MakeChannel("127.0.0.1:1"));

@@ -19,6 +19,7 @@
 #include "common/pipeline/concept_tree.h"
 #include "services/policy/policy_service.h"
 #include "tests/fuzz/request_fuzzing.h"
+#include "tests/fuzz/toy_model_source.h"
 
 namespace {
 
@@ -34,7 +35,7 @@ const std::vector<std::pair<std::vector<int>, std::string>> kSteps = {
     {{0, 1, 0}, "open(microwave)"}, {{1, 1, 0}, "move(bread, plate)"},     {{1, 0, 1}, "close(microwave)"},
 };
 
-v1::GetModelResponse TrainToyModel() {
+absl::StatusOr<v1::ModelFile> TrainToyModel() {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> noise(0, 0.1);
   std::vector<pipeline::EpisodeData> eps(2);
@@ -57,29 +58,8 @@ v1::GetModelResponse TrainToyModel() {
   enc.set_id("toy");
   enc.set_version("1");
   enc.set_dim(3);
-  auto mf = pipeline::TrainConceptTree(eps, kConcepts, "toy", enc, opt);
-  if (!mf.ok()) {
-    std::fprintf(stderr, "fuzz_policy_requests: %s\n", std::string(mf.status().message()).c_str());
-    std::abort();
-  }
-  v1::GetModelResponse m;
-  m.mutable_info()->set_model_version("toy-1");
-  m.mutable_info()->set_task("toy");
-  *m.mutable_model() = *std::move(mf);
-  return m;
+  return pipeline::TrainConceptTree(eps, kConcepts, "toy", enc, opt);
 }
-
-class ToySource : public concepttree::services::ModelSource {
- public:
-  absl::StatusOr<v1::GetModelResponse> Fetch(const std::string& task, const std::string& version) override {
-    if (task != "toy" && !task.empty()) return absl::NotFoundError("no model for task '" + task + "'");
-    if (!version.empty() && version != "toy-1") return absl::NotFoundError("no model '" + version + "'");
-    return model_;
-  }
-
- private:
-  const v1::GetModelResponse model_ = TrainToyModel();
-};
 
 // Decisions and interventions in memory, as the store would keep them.
 struct Memory {
@@ -89,7 +69,7 @@ struct Memory {
 
 PolicyServiceImpl& Service() {
   static PolicyServiceImpl* impl = [] {
-    static ToySource source;
+    static fuzzing::ToyModelSource source("fuzz_policy_requests", TrainToyModel());
     static Memory memory;
     static concepttree::services::PolicyBackend backend;
     backend.models = &source;
