@@ -8,9 +8,7 @@
 // Thread-safety: all methods are thread-safe.
 #pragma once
 
-#include <map>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <vector>
 

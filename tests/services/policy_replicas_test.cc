@@ -2,12 +2,10 @@
 // one of them (the trainer's ReloadTree reaches only the replica its channel picked) is served
 // by the other within its --model_refresh_ms, and its log says so. With the refresh off, the
 // other replica keeps the model it had (what happened before the refresh existed).
-#include <signal.h>
-#include <sys/wait.h>
-
 #include <chrono>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <random>
 #include <string>
 #include <thread>
@@ -102,29 +100,12 @@ void Reload(const std::string& policy) {
   EXPECT_TRUE(s.ok()) << s.error_message();
 }
 
-// A second policy replica on the stack's store; its address once it listens ("" on failure).
-struct Replica {
-  pid_t pid = 0;
-  std::string log;
-  std::string address;
-  ~Replica() {
-    if (pid > 0) {
-      kill(pid, SIGTERM);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-};
-
-void StartReplica(const testing::LocalStack& stack, int refresh_ms, Replica* r) {
-  r->log = stack.data_dir() + "/policy-replica-" + std::to_string(refresh_ms) + ".log";
-  r->pid = testing::SpawnWithLog({testing::BinaryDir() + "/policy_service", "--listen", "127.0.0.1:0", "--insecure",
-                                  "--store", stack.Address("store"), "--model_refresh_ms", std::to_string(refresh_ms)},
-                                 r->log);
-  for (int i = 0; i < 100 && r->address.empty(); ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    r->address = testing::ListeningAddressInLog(r->log);
-  }
-  ASSERT_FALSE(r->address.empty()) << "the second policy replica did not start; see " << r->log;
+// A second policy replica on the stack's store.
+std::unique_ptr<testing::SpawnedService> StartReplica(const testing::LocalStack& stack, int refresh_ms) {
+  return std::make_unique<testing::SpawnedService>(
+      std::vector<std::string>{testing::BinaryDir() + "/policy_service", "--listen", "127.0.0.1:0", "--insecure",
+                               "--store", stack.Address("store"), "--model_refresh_ms", std::to_string(refresh_ms)},
+      stack.data_dir() + "/policy-replica-" + std::to_string(refresh_ms) + ".log");
 }
 
 TEST(PolicyReplicas, AModelActivatedThroughOneReplicaReachesTheOther) {
@@ -132,9 +113,11 @@ TEST(PolicyReplicas, AModelActivatedThroughOneReplicaReachesTheOther) {
   ASSERT_TRUE(stack.ok()) << stack.status();
   auto store = v1::StoreService::NewStub(services::MakeChannel((*stack)->Address("store")));
   const std::string first = PutActive(*store, ToyModel(1));
-  Replica refreshing, frozen;
-  StartReplica(**stack, 200, &refreshing);
-  StartReplica(**stack, 0, &frozen);
+  const auto refreshing_replica = StartReplica(**stack, 200), frozen_replica = StartReplica(**stack, 0);
+  const testing::SpawnedService& refreshing = *refreshing_replica;
+  const testing::SpawnedService& frozen = *frozen_replica;
+  ASSERT_FALSE(refreshing.address.empty()) << "a policy replica did not start; see " << refreshing.log;
+  ASSERT_FALSE(frozen.address.empty()) << "a policy replica did not start; see " << frozen.log;
   const std::string a = (*stack)->Address("policy");
   ASSERT_EQ(ServedVersion(a), first);
   ASSERT_EQ(ServedVersion(refreshing.address), first);

@@ -9,13 +9,17 @@
 #pragma once
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/types.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstddef>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace concepttree::testing {
@@ -53,5 +57,30 @@ inline pid_t SpawnWithLog(std::vector<std::string> args, const std::string& log)
   }
   return pid;
 }
+
+// A service started with `--listen 127.0.0.1:0` among `args`, its log, and the address it bound
+// ("" when it wrote no listening line within 10 s). The destructor sends SIGTERM and waits.
+struct SpawnedService {
+  SpawnedService(std::vector<std::string> args, std::string log_path) : log(std::move(log_path)) {
+    pid = SpawnWithLog(std::move(args), log);
+    for (int i = 0; i < 100 && address.empty(); ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      address = ListeningAddressInLog(log);
+    }
+  }
+  ~SpawnedService() {
+    if (pid > 0) {
+      kill(pid, SIGTERM);
+      waitpid(pid, nullptr, 0);
+    }
+  }
+  SpawnedService(const SpawnedService&) = delete;
+  SpawnedService& operator=(const SpawnedService&) = delete;
+  bool Alive() const { return pid > 0 && kill(pid, 0) == 0; }
+
+  pid_t pid = 0;
+  std::string log;
+  std::string address;
+};
 
 }  // namespace concepttree::testing

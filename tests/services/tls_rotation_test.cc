@@ -3,9 +3,6 @@
 // CA's clients and refuses the old CA's within --tls_refresh_s, with the same pid; a certificate
 // revoked with `make_certs.sh --revoke` fails its handshake at a service given the CRL, and a
 // client given the CRL refuses a revoked server.
-#include <signal.h>
-#include <sys/wait.h>
-
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -39,25 +36,11 @@ grpc::StatusCode HealthAs(const std::string& addr, const std::string& cert_dir, 
 }
 
 // A store_service on mutual TLS with the certificates in `tls_dir`.
-struct Store {
-  pid_t pid = 0;
-  std::string address;
-  std::string log;
-  Store(const std::string& tls_dir, const std::string& data, int refresh_s) {
-    log = data + "/store.log";
-    pid = testing::SpawnWithLog({testing::BinaryDir() + "/store_service", "--listen", "127.0.0.1:0", "--tls_dir",
-                                 tls_dir, "--db", data + "/store.db", "--tls_refresh_s", std::to_string(refresh_s)},
-                                log);
-    for (int i = 0; i < 100 && address.empty(); ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      address = testing::ListeningAddressInLog(log);
-    }
-  }
-  ~Store() {
-    kill(pid, SIGTERM);
-    waitpid(pid, nullptr, 0);
-  }
-  bool Alive() const { return kill(pid, 0) == 0; }
+struct Store : testing::SpawnedService {
+  Store(const std::string& tls_dir, const std::string& data, int refresh_s)
+      : SpawnedService({testing::BinaryDir() + "/store_service", "--listen", "127.0.0.1:0", "--tls_dir", tls_dir,
+                        "--db", data + "/store.db", "--tls_refresh_s", std::to_string(refresh_s)},
+                       data + "/store.log") {}
 };
 
 std::string TempDir() {
