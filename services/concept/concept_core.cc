@@ -1,5 +1,7 @@
 #include "services/concept/concept_core.h"
 
+#include <chrono>
+
 #include "absl/strings/str_cat.h"
 #include "common/pipeline/encoder_record.h"
 #include "common/pipeline/frames.h"
@@ -32,11 +34,21 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Build(const v
 
 absl::StatusOr<InferResult> ConceptEngine::Infer(const v1::Frame& frame, const std::string& task,
                                                  const std::string& version) {
+  using Clock = std::chrono::steady_clock;
+  const auto ms = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double, std::milli>(b - a).count();
+  };
   ASSIGN_OR_RETURN(auto model, Model(task, version));
+  const auto t0 = Clock::now();
   ASSIGN_OR_RETURN(pipeline::PreparedFrame f, pipeline::PrepareFrame(frame));
+  const auto t1 = Clock::now();
   ASSIGN_OR_RETURN(encoder::FeatureVector h, model->encoder->Encode(f.image));
+  const auto t2 = Clock::now();
   ASSIGN_OR_RETURN(Eigen::VectorXd c, model->policy.Concepts(h.values));
   InferResult r;
+  r.timings.set_decode_ms(ms(t0, t1));
+  r.timings.set_encode_ms(ms(t1, t2));
+  r.timings.set_concept_layer_ms(ms(t2, Clock::now()));
   r.concepts = ToConceptVector(c, model->policy);
   r.model_version = model->version;
   return r;

@@ -31,6 +31,7 @@ struct ConceptModel {
 struct InferResult {
   v1::ConceptVector concepts;
   std::string model_version;
+  v1::DecisionTimings timings;  // decode_ms, encode_ms, concept_layer_ms
 };
 
 class ConceptEngine {

@@ -35,6 +35,7 @@ grpc::Status ConceptServiceImpl::Infer(grpc::ServerContext*, const v1::InferRequ
   if (!r.ok()) return ToGrpcStatus(r.status());
   *resp->mutable_concepts() = std::move(r->concepts);
   resp->set_model_version(r->model_version);
+  *resp->mutable_timings() = r->timings;
   return grpc::Status::OK;
 }
 

@@ -6,6 +6,7 @@
 // GatewayState::WaitLocked on the ledger's state.
 #pragma once
 
+#include <chrono>
 #include <deque>
 #include <map>
 #include <memory>
@@ -20,6 +21,10 @@ struct CommandRecord {
   v1::CommandResult result;
   GatewayClock::time_point deadline;
   bool cancel_sent = false;
+  // When the command was written to the controller's stream, and how long its first answer
+  // took (DecisionTimings.command_ms); measured on the steady clock, not GatewayClock.
+  std::chrono::steady_clock::time_point sent_at{};
+  double answered_ms = 0;
 
   bool final() const { return IsFinalState(result.state()); }
 };

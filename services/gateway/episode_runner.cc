@@ -10,8 +10,10 @@
 namespace concepttree::services {
 namespace {
 
-// How often ingest is asked again for a fresh frame: it has no notification to wait for.
+// An ingest that answers at once is asked again this often; one that waits (push) is asked
+// for at most kFrameWaitSlice at a time.
 constexpr std::chrono::milliseconds kFramePoll{15};
+constexpr std::chrono::milliseconds kFrameWaitSlice{250};
 
 void SetWallIn(google::protobuf::Timestamp* ts, int ms) {
   const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -138,6 +140,8 @@ std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step) {
   if (!frame.ok()) return EpisodeOutcome{absl::StrCat("step ", step, ": ", frame.status().message())};
   out.set_frame_id(frame->frame_id());
   out.set_frame_sequence(frame->sequence());
+  out.mutable_timings()->set_ingest_ms(frame->ingest_ms());
+  out.mutable_timings()->set_frame_wait_ms(AgeMs(frame->receive_time()));
   // 3. The decision; the frame's age is taken now, before any wait for an operator's verdict.
   if (chooser_->wants_decision())
     if (absl::Status s = Decide(*frame, expected, &out); !s.ok())
@@ -153,7 +157,7 @@ std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step) {
     return end_with(reject);
   }
   // 6. The command and its outcome.
-  const v1::CommandResult res = Execute(*skill, out.decision_id(), step);
+  const v1::CommandResult res = Execute(*skill, out.decision_id(), step, out.mutable_timings());
   StoreCommand(res);
   out.set_command_id(res.command_id());
   out.set_command_state(res.state());
@@ -202,7 +206,18 @@ absl::StatusOr<v1::Frame> EpisodeRunner::FetchFrame() {
       const std::string stop = state_->StopReasonLocked(*e_, client_gone_);
       if (!stop.empty()) return absl::FailedPreconditionError(stop);
     }
+    // Push: ingest holds the call until the frame is there (and stored), in slices so that a
+    // stop is seen within kFrameWaitSlice.
+    const auto now = state_->Now();
+    const auto stored_left =
+        first_fresh ? std::chrono::milliseconds(o.stored_frame_wait_ms) - (now - *first_fresh)
+                    : std::chrono::milliseconds(o.stored_frame_wait_ms);
+    q.set_wait_ms(std::max<int64_t>(
+        0, std::chrono::duration_cast<std::chrono::milliseconds>(std::min<GatewayClock::duration>(kFrameWaitSlice, deadline - now)).count()));
+    q.set_stored_wait_ms(std::max<int64_t>(0, std::chrono::duration_cast<std::chrono::milliseconds>(stored_left).count()));
+    const auto asked = state_->Now();
     auto f = state_->peers.latest_frame(q);
+    const bool answered_at_once = state_->Now() - asked < kFramePoll;
     if (f.ok()) {
       // Prefer a stored frame so that the decision links to it, but do not let a slow store
       // age the decision: wait at most stored_frame_wait_ms after a fresh frame appeared.
@@ -220,6 +235,8 @@ absl::StatusOr<v1::Frame> EpisodeRunner::FetchFrame() {
                                                  " (sequence >= ", e_->min_sequence, ", at most ", e_->max_frame_age_ms,
                                                  " ms old) within ", o.frame_wait_ms, " ms: ", last.message()));
     }
+    if (!answered_at_once) continue;
+    // An ingest that does not wait (an older one, or an error it answers at once): poll.
     // Woken early by a stop (abort, e-stop, lost controller); checked at the top.
     std::unique_lock<std::mutex> lock(state_->mu);
     state_->WaitLocked(lock, state_->Now() + kFramePoll,
@@ -235,8 +252,16 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   p.set_robot_id(e_->robot_id);
   p.set_step(out->step());
   if (e_->mode == v1::EPISODE_MODE_EVALUATION) p.set_expected_skill(expected);
-  auto d = state_->peers.predict(p);
-  if (!d.ok()) return absl::Status(d.status().code(), absl::StrCat("policy decision failed: ", d.status().message()));
+  const auto asked = std::chrono::steady_clock::now();
+  auto r = state_->peers.predict(p);
+  if (!r.ok()) return absl::Status(r.status().code(), absl::StrCat("policy decision failed: ", r.status().message()));
+  v1::DecisionTimings& t = *out->mutable_timings();
+  const v1::DecisionTimings ingest_side = t;  // ingest_ms and frame_wait_ms, set by FetchFrame's caller
+  t = r->timings();
+  t.set_ingest_ms(ingest_side.ingest_ms());
+  t.set_frame_wait_ms(ingest_side.frame_wait_ms());
+  t.set_predict_ms(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - asked).count());
+  const v1::Decision* d = &r->decision();
   out->set_decision_id(d->decision_id());
   out->set_predicted_skill(d->skill());
   out->set_min_margin(d->min_margin());
@@ -291,7 +316,8 @@ void EpisodeRunner::RecordRejection(const std::string& skill, const std::string&
   state_->EmitLocked(std::move(ev));
 }
 
-v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::string& decision_id, int step) {
+v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::string& decision_id, int step,
+                                         v1::DecisionTimings* timings) {
   std::unique_lock<std::mutex> lock(state_->mu);
   auto c = CommandLedger::Draft(e_->robot_id, skill, decision_id, e_->id, step);
   RobotSession* robot = state_->sessions.FindRobot(e_->robot_id);
@@ -321,6 +347,7 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   sc->set_step(step);
   sc->set_sequence(c->result.sequence());
   robot->at_observation_pose = false;
+  c->sent_at = std::chrono::steady_clock::now();
   if (!robot->link || !robot->link->Send(m, false)) {
     state_->FinalizeLocked(c.get(), v1::COMMAND_STATE_REJECTED, "controller stream closed; not sent");
     return c->result;
@@ -335,6 +362,7 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
                          {"robot_id", e_->robot_id}, {"skill", skill}, {"sequence", c->result.sequence()},
                          {"episode_id", e_->id}, {"step", step}}));
   AwaitFinalLocked(lock, c.get(), robot);
+  timings->set_command_ms(c->answered_ms);
   return c->result;
 }
 

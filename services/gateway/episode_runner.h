@@ -63,8 +63,9 @@ class EpisodeRunner {
   // decision frame (out->frame_age_ms(), taken at the decision) older than max_frame_age_ms.
   std::string CheckBeforeSending(const std::string& skill, v1::StepOutcome* out);
   void RecordRejection(const std::string& skill, const std::string& reject, v1::StepOutcome* out);
-  // Sends one command and waits for its final state.
-  v1::CommandResult Execute(const std::string& skill, const std::string& decision_id, int step);
+  // Sends the command and waits for its end; the controller's first answer time goes to timings.
+  v1::CommandResult Execute(const std::string& skill, const std::string& decision_id, int step,
+                            v1::DecisionTimings* timings);
   void AwaitFinalLocked(std::unique_lock<std::mutex>& lock, CommandRecord* c, RobotSession* robot);
   void AddStep(const v1::StepOutcome& out);
   int64_t LatestSequence();

@@ -38,8 +38,8 @@ struct GatewayPeers {
   std::function<absl::StatusOr<v1::Episode>(const v1::Episode&)> create_episode;
   // ingest.GetLatestFrame.
   std::function<absl::StatusOr<v1::Frame>(const v1::GetLatestFrameRequest&)> latest_frame;
-  // policy.Predict (the policy stores the decision).
-  std::function<absl::StatusOr<v1::Decision>(const v1::PredictRequest&)> predict;
+  // policy.Predict (the policy stores the decision and says where its time went).
+  std::function<absl::StatusOr<v1::PredictResponse>(const v1::PredictRequest&)> predict;
   // store.PutOverride.
   std::function<absl::StatusOr<v1::Override>(const v1::Override&)> put_override;
   // store.PutCommand: every command's outcome (and every refusal to send one). Unset: not

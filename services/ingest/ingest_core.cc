@@ -1,5 +1,7 @@
 #include "services/ingest/ingest_core.h"
 
+#include <optional>
+
 #include "absl/strings/str_cat.h"
 #include "common/image/image.h"
 #include "common/pipeline/frames.h"
@@ -23,6 +25,7 @@ void IngestEngine::Stop() {
   }
   cv_.notify_all();
   space_cv_.notify_all();
+  frame_cv_.notify_all();
   if (writer_.joinable()) writer_.join();
 }
 
@@ -74,6 +77,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
       return order;
     }
   }
+  const auto began = std::chrono::steady_clock::now();
   auto prepared = pipeline::PrepareFrame(in);
   if (!prepared.ok()) {
     std::lock_guard<std::mutex> lock(mu_);
@@ -83,12 +87,11 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
     return absl::InvalidArgumentError(absl::StrCat("frame ", in.sequence(), " of ", in.robot_id(), "/", camera, ": ",
                                                    prepared.status().message()));
   }
-  auto png = image::EncodeImage(prepared->image);
-  if (!png.ok()) return png.status();
+  const cv::Mat rgb = prepared->image.isContinuous() ? prepared->image : prepared->image.clone();  // 256x256 RGB8
   v1::Frame f = in;
   f.set_camera_id(camera);
-  f.set_image(std::move(*png));
-  f.set_encoding(v1::IMAGE_ENCODING_PNG);
+  f.set_image(reinterpret_cast<const char*>(rgb.data), rgb.total() * rgb.elemSize());
+  f.set_encoding(v1::IMAGE_ENCODING_RAW_RGB8);
   f.set_width(prepared->image.cols);
   f.set_height(prepared->image.rows);
   f.mutable_crop()->set_x(prepared->crop.x);
@@ -97,6 +100,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   f.mutable_crop()->set_output_size(prepared->image.cols);
   *f.mutable_receive_time() = NowTimestamp();
   const auto now = std::chrono::steady_clock::now();
+  f.set_ingest_ms(std::chrono::duration<double, std::milli>(now - began).count());
 
   std::unique_lock<std::mutex> lock(mu_);
   auto& st = State(f.robot_id(), camera);
@@ -107,8 +111,9 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   st.latest = f;
   st.latest_at = now;
   st.has_latest = true;
-  if (!options_.persist) return absl::OkStatus();
-  if (f.episode_id().empty() && !options_.persist_untagged) return absl::OkStatus();
+  st.latest_will_store = options_.persist && (!f.episode_id().empty() || options_.persist_untagged);
+  frame_cv_.notify_all();
+  if (!st.latest_will_store) return absl::OkStatus();
   // Back-pressure: wait a little for the writer, then drop the oldest queued frame.
   if (static_cast<int>(queue_.size()) >= options_.queue_depth) {
     space_cv_.wait_for(lock, std::chrono::milliseconds(options_.backpressure_wait_ms),
@@ -126,6 +131,15 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<v1::Frame> IngestEngine::PersistAsPng(v1::Frame frame) {
+  ASSIGN_OR_RETURN(cv::Mat rgb, image::FromRawRgb8(frame.image(), frame.width(), frame.height(), 3));
+  ASSIGN_OR_RETURN(std::string png, image::EncodeImage(rgb));
+  frame.set_image(std::move(png));
+  frame.set_encoding(v1::IMAGE_ENCODING_PNG);
+  frame.clear_ingest_ms();
+  return persist_(frame);
+}
+
 void IngestEngine::Writer() {
   while (true) {
     Queued q;
@@ -137,7 +151,7 @@ void IngestEngine::Writer() {
       queue_.pop_front();
     }
     space_cv_.notify_all();
-    auto stored = persist_(q.frame);
+    auto stored = PersistAsPng(q.frame);
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - q.received).count();
     std::lock_guard<std::mutex> lock(mu_);
@@ -147,7 +161,10 @@ void IngestEngine::Writer() {
       st.latency_sum_ms += ms;
       st.stats.set_mean_latency_ms(st.latency_sum_ms / static_cast<double>(st.stats.stored()));
       st.stats.set_max_latency_ms(std::max(st.stats.max_latency_ms(), ms));
-      if (st.has_latest && st.latest.sequence() == stored->sequence()) st.latest.set_frame_id(stored->frame_id());
+      if (st.has_latest && st.latest.sequence() == stored->sequence()) {
+        st.latest.set_frame_id(stored->frame_id());
+        frame_cv_.notify_all();
+      }
     } else {
       st.stats.set_dropped(st.stats.dropped() + 1);
     }
@@ -160,10 +177,39 @@ void IngestEngine::CloseStream(const std::string& robot, const std::string& came
   if (it != streams_.end()) it->second.stats.set_open(false);
 }
 
-absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const std::string& camera_in,
+absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const std::string& camera,
                                                int64_t max_age_ms, int64_t min_sequence) {
-  const std::string camera = camera_in.empty() ? "side" : camera_in;
-  std::lock_guard<std::mutex> lock(mu_);
+  v1::GetLatestFrameRequest q;
+  q.set_robot_id(robot);
+  q.set_camera_id(camera);
+  q.set_max_age_ms(max_age_ms);
+  q.set_min_sequence(min_sequence);
+  return Latest(q);
+}
+
+absl::StatusOr<v1::Frame> IngestEngine::Latest(const v1::GetLatestFrameRequest& q,
+                                               const std::function<bool()>& cancelled) {
+  using Clock = std::chrono::steady_clock;
+  const std::string camera = q.camera_id().empty() ? "side" : q.camera_id();
+  const auto until = Clock::now() + std::chrono::milliseconds(std::max<int64_t>(0, q.wait_ms()));
+  const auto stored_wait = std::chrono::milliseconds(std::max<int64_t>(0, q.stored_wait_ms()));
+  std::optional<Clock::time_point> seen;  // when an acceptable frame first showed up
+  std::unique_lock<std::mutex> lock(mu_);
+  while (true) {
+    bool will_store = false;
+    absl::StatusOr<v1::Frame> f = LatestLocked(q.robot_id(), camera, q.max_age_ms(), q.min_sequence(), &will_store);
+    const auto now = Clock::now();
+    if (f.ok() && !seen) seen = now;
+    const bool settled = f.ok() && (f->frame_id() > 0 || !will_store || now - *seen >= stored_wait);
+    if (settled || now >= until || stop_ || (cancelled && cancelled())) return f;
+    auto wake = std::min(until, now + std::chrono::milliseconds(50));
+    if (f.ok()) wake = std::min(wake, *seen + stored_wait);
+    frame_cv_.wait_until(lock, wake);
+  }
+}
+
+absl::StatusOr<v1::Frame> IngestEngine::LatestLocked(const std::string& robot, const std::string& camera,
+                                                     int64_t max_age_ms, int64_t min_sequence, bool* will_store) {
   auto it = streams_.find({robot, camera});
   if (it == streams_.end() || !it->second.has_latest)
     return absl::NotFoundError(absl::StrCat("no frame received yet from ", robot, "/", camera));
@@ -175,6 +221,7 @@ absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const s
   if (min_sequence > 0 && s.latest.sequence() < min_sequence)
     return absl::UnavailableError(absl::StrCat("latest frame of ", robot, "/", camera, " has sequence ",
                                                s.latest.sequence(), ", waiting for ", min_sequence));
+  *will_store = s.latest_will_store;
   return s.latest;
 }
 

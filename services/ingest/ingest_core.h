@@ -6,7 +6,11 @@
 //
 //   IngestEngine engine({.queue_depth = 64}, persist_fn);
 //   engine.Accept(stream_key, frame);     // from the stream handler
-//   ASSIGN_OR_RETURN(v1::Frame f, engine.Latest("panda-1", "side", 0));
+//   ASSIGN_OR_RETURN(v1::Frame f, engine.Latest("panda-1", "side", 0, 0));
+//   ASSIGN_OR_RETURN(v1::Frame g, engine.Latest(request_with_wait_ms, cancelled));  // push
+//
+// The latest frame is kept as the preprocessed 256x256 RGB8, raw: the decision path decodes
+// the camera's image once, here. The writer thread encodes PNG for the store.
 //
 // Thread-safety: all methods are thread-safe.
 #pragma once
@@ -65,8 +69,15 @@ class IngestEngine {
   absl::Status Accept(const v1::Frame& frame, StreamCursor& cursor);
   void CloseStream(const std::string& robot, const std::string& camera);
 
+  // The latest frame, answered at once.
   absl::StatusOr<v1::Frame> Latest(const std::string& robot, const std::string& camera, int64_t max_age_ms,
                                    int64_t min_sequence);
+  // The same with GetLatestFrameRequest's waits: up to `wait_ms` for an acceptable frame and,
+  // once one is there, up to `stored_wait_ms` for its frame_id; woken by every new or stored
+  // frame, so it answers as soon as the frame exists. `cancelled` (the caller gave up) is
+  // checked at least every 50 ms; the last error is answered when the wait ends.
+  absl::StatusOr<v1::Frame> Latest(const v1::GetLatestFrameRequest& request,
+                                   const std::function<bool()>& cancelled = {});
   v1::StreamStats Stats(const std::string& robot, const std::string& camera);
   std::vector<v1::StreamStats> AllStats();
   void Stop();
@@ -81,17 +92,22 @@ class IngestEngine {
     v1::Frame latest;
     std::chrono::steady_clock::time_point latest_at;
     bool has_latest = false;
+    bool latest_will_store = false;  // queued for the store (tagged, persistence on)
     double latency_sum_ms = 0;
   };
   void Writer();
+  absl::StatusOr<v1::Frame> PersistAsPng(v1::Frame frame);  // the raw latest form → PNG → persist_
   absl::Status CheckStreamOrder(const v1::Frame& in, const std::string& camera, const StreamCursor& cursor) const;
   StreamState& State(const std::string& robot, const std::string& camera);
+  absl::StatusOr<v1::Frame> LatestLocked(const std::string& robot, const std::string& camera, int64_t max_age_ms,
+                                         int64_t min_sequence, bool* will_store);
 
   IngestOptions options_;
   PersistFn persist_;
   std::mutex mu_;
   std::condition_variable cv_;       // queue not empty / stop
   std::condition_variable space_cv_; // queue has space
+  std::condition_variable frame_cv_; // a new latest frame, a frame stored, stop
   std::deque<Queued> queue_;
   std::map<std::pair<std::string, std::string>, StreamState> streams_;
   bool stop_ = false;

@@ -7,6 +7,9 @@
 #include "services/common/server.h"
 
 namespace concepttree::services {
+namespace {
+constexpr int64_t kMaxFrameWaitMs = 10000;  // GetLatestFrameRequest.wait_ms
+}  // namespace
 
 grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::ServerReader<v1::StreamFramesRequest>* reader,
                                              v1::StreamFramesResponse* out) {
@@ -40,13 +43,17 @@ grpc::Status IngestServiceImpl::StreamFrames(grpc::ServerContext* ctx, grpc::Ser
   return grpc::Status::OK;
 }
 
-grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext*, const v1::GetLatestFrameRequest* req,
+grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext* ctx, const v1::GetLatestFrameRequest* req,
                                                v1::GetLatestFrameResponse* out) {
   if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
   if (req->robot_id().empty()) return ToGrpcStatus(absl::InvalidArgumentError("robot_id is required"));
-  if (req->max_age_ms() < 0 || req->min_sequence() < 0)
-    return ToGrpcStatus(absl::InvalidArgumentError("max_age_ms and min_sequence must not be negative"));
-  auto f = engine_->Latest(req->robot_id(), req->camera_id(), req->max_age_ms(), req->min_sequence());
+  if (req->max_age_ms() < 0 || req->min_sequence() < 0 || req->wait_ms() < 0 || req->stored_wait_ms() < 0)
+    return ToGrpcStatus(
+        absl::InvalidArgumentError("max_age_ms, min_sequence, wait_ms and stored_wait_ms must not be negative"));
+  if (req->wait_ms() > kMaxFrameWaitMs)
+    return ToGrpcStatus(absl::InvalidArgumentError(
+        absl::StrCat("wait_ms ", req->wait_ms(), " is above the limit of ", kMaxFrameWaitMs, " ms")));
+  auto f = engine_->Latest(*req, [ctx] { return ctx->IsCancelled(); });
   if (!f.ok()) return ToGrpcStatus(f.status());
   *out->mutable_frame() = std::move(*f);
   return grpc::Status::OK;

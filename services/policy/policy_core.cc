@@ -105,7 +105,15 @@ absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Build(const v1:
   return std::shared_ptr<const PolicyModel>(std::move(pm));
 }
 
-absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req) {
+namespace {
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req, v1::DecisionTimings* timings) {
+  v1::DecisionTimings local;
+  v1::DecisionTimings& t = timings != nullptr ? *timings : local;
   if (req.task().empty()) return absl::InvalidArgumentError("task is required");
   const bool has_concepts = req.concepts().values_size() > 0;
   const bool has_frame = !req.frame().image().empty() || req.frame().frame_id() > 0;
@@ -119,7 +127,11 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
     cv = req.concepts();
   } else {
     if (!backend_.infer) return absl::FailedPreconditionError("no concept service configured");
-    ASSIGN_OR_RETURN(cv, backend_.infer(req.frame(), req.task(), model->version));
+    const auto asked = std::chrono::steady_clock::now();
+    ASSIGN_OR_RETURN(v1::InferResponse inferred, backend_.infer(req.frame(), req.task(), model->version));
+    t = inferred.timings();
+    t.set_concept_ms(MsSince(asked));
+    cv = std::move(*inferred.mutable_concepts());
   }
   ASSIGN_OR_RETURN(Eigen::VectorXd c, AlignConcepts(cv, p, "concepts"));
 
@@ -132,7 +144,9 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
     // History from another model version has another concept layer: not comparable.
     if (it != history_.end() && it->second.model_version == model->version) prev = it->second.previous;
   }
+  const auto tree_began = std::chrono::steady_clock::now();
   ASSIGN_OR_RETURN(pipeline::PolicyDecision pd, p.Decide(c, prev ? &*prev : nullptr));
+  t.set_tree_ms(MsSince(tree_began));
 
   v1::Decision d;
   d.set_decision_id(util::NewUuid());
@@ -148,7 +162,9 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
   d.set_expected_skill(req.expected_skill());
   if (!req.dry_run()) {
     if (!backend_.put_decision) return absl::FailedPreconditionError("no store configured");
+    const auto store_began = std::chrono::steady_clock::now();
     RETURN_IF_ERROR(backend_.put_decision(d));
+    t.set_store_ms(MsSince(store_began));
   }
   // A dry run ("what would it do?") leaves the episode as it was: no stored decision, no
   // history step.

@@ -22,14 +22,16 @@
 #include "concepttree/v1/common.pb.h"
 #include "concepttree/v1/policy.pb.h"
 #include "services/common/active_models.h"
+#include "concepttree/v1/concept.pb.h"
 #include "services/common/model_source.h"
 
 namespace concepttree::services {
 
 struct PolicyBackend {
   ModelSource* models = nullptr;
-  // Concepts of a frame from the concept service, with the given model version.
-  std::function<absl::StatusOr<v1::ConceptVector>(const v1::Frame&, const std::string& task,
+  // Concepts of a frame from the concept service, with the given model version (and the
+  // concept service's own timings).
+  std::function<absl::StatusOr<v1::InferResponse>(const v1::Frame&, const std::string& task,
                                                   const std::string& version)>
       infer;
   std::function<absl::Status(const v1::Decision&)> put_decision;
@@ -57,7 +59,8 @@ class PolicyEngine {
   // Follows an activation made through another replica (ActiveModelRefresh, every replica).
   RefreshResult RefreshActive() { return models_.RefreshActive(); }
 
-  absl::StatusOr<v1::Decision> Predict(const v1::PredictRequest& req);
+  // `timings` (optional) receives the concept service's hops, concept_ms, tree_ms, store_ms.
+  absl::StatusOr<v1::Decision> Predict(const v1::PredictRequest& req, v1::DecisionTimings* timings = nullptr);
   absl::StatusOr<v1::Decision> Explain(const std::string& decision_id);
   absl::StatusOr<v1::Intervention> Intervene(const v1::InterveneRequest& req);
   absl::StatusOr<v1::DiagnoseResponse> Diagnose(const v1::DiagnoseRequest& req);

@@ -11,14 +11,12 @@ PolicyBackend MakeGrpcPolicyBackend(ModelSource* models, std::shared_ptr<v1::Sto
   PolicyBackend b;
   b.models = models;
   b.infer = [concept_stub, deadline_ms](const v1::Frame& f, const std::string& task,
-                                        const std::string& version) -> absl::StatusOr<v1::ConceptVector> {
+                                        const std::string& version) -> absl::StatusOr<v1::InferResponse> {
     v1::InferRequest req;
     *req.mutable_frame() = f;
     req.set_task(task);
     req.set_model_version(version);
-    auto r = Call("concept.Infer", deadline_ms, *concept_stub, &v1::ConceptService::StubInterface::Infer, req);
-    if (!r.ok()) return r.status();
-    return r->concepts();
+    return Call("concept.Infer", deadline_ms, *concept_stub, &v1::ConceptService::StubInterface::Infer, req);
   };
   b.put_decision = [store, deadline_ms](const v1::Decision& d) -> absl::Status {
     v1::PutDecisionRequest req;
@@ -49,7 +47,7 @@ static grpc::Status Reply(absl::StatusOr<T> r, U* out) {
 
 grpc::Status PolicyServiceImpl::Predict(grpc::ServerContext*, const v1::PredictRequest* req, v1::PredictResponse* out) {
   if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;
-  return Reply(engine_->Predict(*req), out->mutable_decision());
+  return Reply(engine_->Predict(*req, out->mutable_timings()), out->mutable_decision());
 }
 grpc::Status PolicyServiceImpl::Explain(grpc::ServerContext*, const v1::ExplainRequest* req, v1::ExplainResponse* out) {
   if (grpc::Status size = CheckRequestSize(*req); !size.ok()) return size;

@@ -4,7 +4,7 @@
 add_library(ct_sim_cell sim_cell.cc sim_frames.cc)
 target_link_libraries(ct_sim_cell PUBLIC ct_sim ct_image ct_proto absl::status absl::statusor absl::strings
   absl::str_format opencv_core)
-add_library(ct_controller_client controller_client.cc camera_streamer.cc sim_labeler.cc sim_vlm_endpoint.cc)
+add_library(ct_controller_client controller_client.cc camera_streamer.cc bench_robot.cc sim_labeler.cc sim_vlm_endpoint.cc)
 target_link_libraries(ct_controller_client PUBLIC ct_sim_cell ct_service_common ct_grpc nlohmann_json::nlohmann_json
   PRIVATE ct_util PkgConfig::CPPHTTPLIB)
 add_executable(sim_controller main.cc)

@@ -73,10 +73,10 @@ PolicyServiceImpl& Service() {
     static Memory memory;
     static concepttree::services::PolicyBackend backend;
     backend.models = &source;
-    backend.infer = [](const v1::Frame&, const std::string&, const std::string&) -> absl::StatusOr<v1::ConceptVector> {
-      v1::ConceptVector c;
-      for (const std::string& name : kConcepts) c.add_names(name), c.add_values(0.5);
-      return c;
+    backend.infer = [](const v1::Frame&, const std::string&, const std::string&) -> absl::StatusOr<v1::InferResponse> {
+      v1::InferResponse r;
+      for (const std::string& name : kConcepts) r.mutable_concepts()->add_names(name), r.mutable_concepts()->add_values(0.5);
+      return r;
     };
     backend.put_decision = [](const v1::Decision& d) {
       std::lock_guard<std::mutex> lock(memory.mu);

@@ -91,22 +91,23 @@ struct FakePeers {
       SetNowTs(f.mutable_receive_time(), -frame_age_ms);
       return f;
     };
-    p.predict = [this](const v1::PredictRequest& q) -> absl::StatusOr<v1::Decision> {
+    p.predict = [this](const v1::PredictRequest& q) -> absl::StatusOr<v1::PredictResponse> {
       std::lock_guard<std::mutex> lock(mu);
+      v1::PredictResponse r;
+      v1::Decision& d = *r.mutable_decision();
       if (q.dry_run()) {  // the gateway's warm-up: nothing recorded
         ++dry_runs;
-        v1::Decision d;
         d.set_skill(predict_skill(0));
-        return d;
+        return r;
       }
       predictions.push_back(q);
-      v1::Decision d;
       d.set_decision_id("d-" + std::to_string(predictions.size()));
       d.set_model_version("t-1");
       d.set_skill(predict_skill(q.step()));
       d.set_frame_id(q.frame().frame_id());
+      r.mutable_timings()->set_tree_ms(0.25);
       if (decorate) decorate(q.step(), &d);
-      return d;
+      return r;
     };
     p.put_override = [this](const v1::Override& o) -> absl::StatusOr<v1::Override> {
       std::lock_guard<std::mutex> lock(mu);

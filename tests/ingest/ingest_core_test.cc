@@ -29,6 +29,10 @@ v1::Frame CameraFrame(int64_t seq, int w = 1280, int h = 720) {
 TEST(IngestEngine, PreprocessesKeepsLatestAndStoresEverythingWhenTheStoreKeepsUp) {
   std::atomic<int> stored{0};
   IngestEngine engine({.queue_depth = 64, .backpressure_wait_ms = 200, .persist = true, .persist_untagged = true}, [&](const v1::Frame& f) {
+    // The store gets PNG; the decision path keeps the raw pixels.
+    EXPECT_EQ(f.encoding(), v1::IMAGE_ENCODING_PNG);
+    auto png = image::DecodeImage(f.image());
+    EXPECT_TRUE(png.ok() && png->cols == 256 && png->rows == 256);
     ++stored;
     v1::Frame out = f;
     out.set_frame_id(1000 + f.sequence());
@@ -44,7 +48,10 @@ TEST(IngestEngine, PreprocessesKeepsLatestAndStoresEverythingWhenTheStoreKeepsUp
   EXPECT_EQ(latest->height(), 256);
   EXPECT_EQ(latest->crop().x(), 280);
   EXPECT_EQ(latest->crop().side(), 720);
-  EXPECT_EQ(latest->encoding(), v1::IMAGE_ENCODING_PNG);
+  EXPECT_EQ(latest->encoding(), v1::IMAGE_ENCODING_RAW_RGB8) << "decoded once, at ingest";
+  EXPECT_EQ(latest->image().size(), 256u * 256u * 3u);
+  EXPECT_EQ(latest->frame_id(), 1005) << "the stored id reaches the latest frame";
+  EXPECT_GT(latest->ingest_ms(), 0);
   const v1::StreamStats st = engine.Stats("panda-1", "side");
   EXPECT_EQ(st.received(), 5);
   EXPECT_EQ(st.stored(), 5);
@@ -90,6 +97,85 @@ TEST(IngestEngine, InvalidFramesAreCountedAndNamed) {
       << "older than max_age";
   EXPECT_EQ(engine.Latest("panda-1", "side", 0, 4).status().code(), absl::StatusCode::kUnavailable)
       << "not yet the wanted sequence";
+  engine.Stop();
+}
+
+v1::GetLatestFrameRequest Wait(int64_t min_sequence, int64_t wait_ms, int64_t stored_wait_ms = 0) {
+  v1::GetLatestFrameRequest q;
+  q.set_robot_id("panda-1");
+  q.set_camera_id("side");
+  q.set_min_sequence(min_sequence);
+  q.set_wait_ms(wait_ms);
+  q.set_stored_wait_ms(stored_wait_ms);
+  return q;
+}
+
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+// Push, not poll: a waiting request is answered when the frame it waits for arrives.
+TEST(IngestEngine, AWaitingRequestIsAnsweredByTheFrameItWaitsFor) {
+  IngestEngine engine({.persist = false}, [](const v1::Frame& f) { return absl::StatusOr<v1::Frame>(f); });
+  StreamCursor stream;
+  ASSERT_TRUE(engine.Accept(CameraFrame(1, 320, 240), stream).ok());
+  std::thread camera([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    ASSERT_TRUE(engine.Accept(CameraFrame(2, 320, 240), stream).ok());
+  });
+  const auto asked = std::chrono::steady_clock::now();
+  auto f = engine.Latest(Wait(2, 8000));
+  const double waited = MsSince(asked);
+  camera.join();
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_EQ(f->sequence(), 2);
+  EXPECT_GE(waited, 90);
+  EXPECT_LT(waited, 7000) << "answered by the frame, not by the end of the wait";
+  // No frame comes: the wait ends with the reason.
+  const auto again = std::chrono::steady_clock::now();
+  auto none = engine.Latest(Wait(3, 120));
+  EXPECT_EQ(none.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(std::string(none.status().message()), ::testing::HasSubstr("waiting for 3"));
+  EXPECT_GE(MsSince(again), 110);
+  // A caller that gives up ends its wait.
+  std::atomic<bool> gone{false};
+  std::thread give_up([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+    gone = true;
+  });
+  const auto cancelled_at = std::chrono::steady_clock::now();
+  EXPECT_FALSE(engine.Latest(Wait(3, 8000), [&] { return gone.load(); }).ok());
+  EXPECT_LT(MsSince(cancelled_at), 7000);
+  give_up.join();
+  engine.Stop();
+}
+
+// stored_wait_ms: the answer waits for the store's frame id, and only for a frame that will be
+// stored.
+TEST(IngestEngine, AWaitingRequestGetsTheStoredFrameIdOnceTheStoreHasIt) {
+  IngestEngine engine({.persist = true, .persist_untagged = false}, [](const v1::Frame& f) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(80));  // the store's commit
+    v1::Frame out = f;
+    out.set_frame_id(500 + f.sequence());
+    return absl::StatusOr<v1::Frame>(out);
+  });
+  StreamCursor stream;
+  v1::Frame tagged = CameraFrame(1, 320, 240);
+  tagged.set_episode_id("ep-1");
+  ASSERT_TRUE(engine.Accept(tagged, stream).ok());
+  auto at_once = engine.Latest(Wait(1, 8000, 0));
+  ASSERT_TRUE(at_once.ok());
+  EXPECT_EQ(at_once->frame_id(), 0) << "no stored wait asked: answered before the commit";
+  auto stored = engine.Latest(Wait(1, 8000, 4000));
+  ASSERT_TRUE(stored.ok());
+  EXPECT_EQ(stored->frame_id(), 501);
+  // A frame outside any episode is not stored: no wait for an id that never comes.
+  ASSERT_TRUE(engine.Accept(CameraFrame(2, 320, 240), stream).ok());
+  const auto asked = std::chrono::steady_clock::now();
+  auto untagged = engine.Latest(Wait(2, 8000, 4000));
+  ASSERT_TRUE(untagged.ok());
+  EXPECT_EQ(untagged->frame_id(), 0);
+  EXPECT_LT(MsSince(asked), 3000);
   engine.Stop();
 }
 

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -348,6 +349,29 @@ absl::Status Predict(Args& a) {
   return absl::OkStatus();
 }
 
+// One decision's hops (DecisionTimings), for `ctree audit --timings`.
+std::string TimingsLine(const v1::DecisionTimings& t) {
+  return absl::StrFormat(
+      "    ms: ingest %.2f  ready->gateway %.2f  decode %.2f  encoder %.2f  concept layer %.2f  concept call %.2f  "
+      "tree %.3f  store %.2f  policy call %.2f  command %.2f\n",
+      t.ingest_ms(), t.frame_wait_ms(), t.decode_ms(), t.encode_ms(), t.concept_layer_ms(), t.concept_ms(), t.tree_ms(),
+      t.store_ms(), t.predict_ms(), t.command_ms());
+}
+
+// decision id -> the hops its step recorded, from the episode's stored report.
+absl::StatusOr<std::map<std::string, v1::DecisionTimings>> StepTimings(const StackAddresses& addr,
+                                                                        const std::string& episode, int dl) {
+  if (episode.empty()) return absl::InvalidArgumentError("--timings needs --episode E (they are in its run report)");
+  auto store = v1::StoreService::NewStub(MakeChannel(addr.store));
+  v1::GetEpisodeReportRequest req;
+  req.set_episode_id(episode);
+  ASSIGN_OR_RETURN(auto r, Call("store.GetEpisodeReport", dl, *store, &v1::StoreService::StubInterface::GetEpisodeReport, req));
+  std::map<std::string, v1::DecisionTimings> out;
+  for (const auto& s : r.report().steps())
+    if (!s.decision_id().empty()) out[s.decision_id()] = s.timings();
+  return out;
+}
+
 absl::Status Audit(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a));
   v1::AuditRequest req;
@@ -369,8 +393,13 @@ absl::Status Audit(Args& a) {
   ASSIGN_OR_RETURN(int limit, a.Int("limit", 100));
   req.set_limit(limit);
   const bool paths = a.Bool("paths");
+  const bool with_timings = a.Bool("timings");
   const int dl = ClientDeadline(a);
   RETURN_IF_ERROR(a.CheckAllUsed());
+  std::map<std::string, v1::DecisionTimings> timings;
+  if (with_timings) {
+    ASSIGN_OR_RETURN(timings, StepTimings(addr, req.episode_id(), dl));
+  }
   auto stub = v1::StoreService::NewStub(MakeChannel(addr.store));
   grpc::ClientContext ctx;
   services::SetDeadline(&ctx, dl);
@@ -388,6 +417,7 @@ absl::Status Audit(Args& a) {
                   d.skill().c_str(), d.expected_skill().c_str(), d.min_margin(), path.c_str(),
                   d.intervened() ? "  [intervened]" : "");
       if (paths) std::fputs(Path(d.path()).c_str(), stdout);
+      if (auto t = timings.find(d.decision_id()); t != timings.end()) std::fputs(TimingsLine(t->second).c_str(), stdout);
       ++n;
     }
     return true;
@@ -529,8 +559,9 @@ std::vector<Command> ClientCommands() {
       {"audit", "", "stored decisions, filtered, as a table",
        std::string("usage: ctree audit [--episode E] [--robot R] [--model V] [--skill S] [--expected S] [--mismatch]\n"
                    "                   [--concept C] [--intervened yes|no] [--since UNIX_S] [--until UNIX_S] [--limit 100]\n"
-                   "                   [--paths]\n") + kAddr,
-       {"mismatch", "paths"}, Audit},
+                   "                   [--paths] [--timings]\n"
+                   "  --timings (with --episode): each decision's hops in ms, from the episode's run report.\n") + kAddr,
+       {"mismatch", "paths", "timings"}, Audit},
       {"explain", "", "a stored decision and its path", std::string("usage: ctree explain DECISION\n") + kAddr, {}, Explain},
       {"intervene", "", "edit concepts of a stored decision and see the new path (stored)",
        std::string("usage: ctree intervene DECISION --set concept=value [--set prev_concept=value] [--operator NAME]\n") + kAddr,

@@ -45,7 +45,8 @@ int ReadPid(const std::string& path) {
 
 bool Alive(int pid) { return pid > 0 && kill(pid, 0) == 0; }
 
-std::vector<std::string> ArgsFor(const ServiceEntry& s, const StackAddresses& a, const std::string& data) {
+std::vector<std::string> ArgsFor(const ServiceEntry& s, const StackAddresses& a, const std::string& data,
+                                 bool sync_full) {
   std::vector<std::string> v = {"--listen", a.Of(s.name)};
   // Mutual TLS with the stack's certificates, or plaintext on loopback (Up checks the host).
   if (a.tls_dir.empty()) {
@@ -60,6 +61,7 @@ std::vector<std::string> ArgsFor(const ServiceEntry& s, const StackAddresses& a,
     std::error_code ec;
     const std::string here = fs::current_path(ec).string();
     v.insert(v.end(), {"--db", data + "/store.db", "--import_root", ec ? data : here});
+    if (sync_full) v.push_back("--sync_full");
   }
   if (s.name == "gateway") v.insert(v.end(), {"--estop_state", data + "/gateway_estop.json"});
   return v;
@@ -93,6 +95,7 @@ absl::Status Up(Args& a) {
   ASSIGN_OR_RETURN(StackAddresses addr, AddressesFromFlags(a, /*allow_base_port=*/true));
   const std::string only = a.Get("services", "");
   ASSIGN_OR_RETURN(int timeout_s, a.Int("timeout", 30));
+  const bool sync_full = a.Bool("sync-full");
   RETURN_IF_ERROR(a.CheckAllUsed());
   if (addr.tls_dir.empty() && !services::IsLoopbackAddress(addr.gateway))
     return absl::InvalidArgumentError(
@@ -120,7 +123,7 @@ absl::Status Up(Args& a) {
       std::printf("%-8s already running (pid %d)\n", s.name.c_str(), old);
       continue;
     }
-    ASSIGN_OR_RETURN(int pid, Spawn(path, ArgsFor(s, addr, data), data + "/logs/" + s.name + ".log"));
+    ASSIGN_OR_RETURN(int pid, Spawn(path, ArgsFor(s, addr, data, sync_full), data + "/logs/" + s.name + ".log"));
     RETURN_IF_ERROR(util::WriteFile(PidFile(data, s.name), absl::StrCat(pid, "\n")));
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
     bool healthy = false;
@@ -210,11 +213,12 @@ std::vector<Command> StackCommands() {
   return {
       {"stack", "up", "start the services from build/bin and wait for health",
        "usage: ctree stack up [--data DIR] [--host 127.0.0.1] [--base-port 50051] [--services store,concept,...]\n"
-       "                      [--timeout 30] [--tls-dir DIR]\n"
+       "                      [--timeout 30] [--tls-dir DIR] [--sync-full]\n"
+       "  --sync-full: the store commits with synchronous=FULL (its --sync_full; docs/STORE.md).\n"
        "  --tls-dir DIR: mutual TLS with the certificates of scripts/make_certs.sh DIR (saved for later\n"
        "  commands); without it the services run plaintext (--insecure), which only loopback allows.\n"
        "  Ports: ingest base+0, concept +1, policy +2, store +3, trainer +4, gateway +5, labeler +6.\n" + common,
-       {}, Up},
+       {"sync-full"}, Up},
       {"stack", "down", "stop the services (SIGTERM, then SIGKILL after 10 s)",
        "usage: ctree stack down [--data DIR]\n" + common, {}, Down},
       {"stack", "status", "each service's process and health",
