@@ -7,7 +7,8 @@ ct_add_test(NAME gateway_service_test SOURCES gateway_service_test.cc
 ct_add_test(NAME sim_cell_test SOURCES sim_cell_test.cc LIBS ct_sim_cell LABELS "unit")
 if(TARGET ct_store AND TARGET ct_sim)
   ct_add_test(NAME gateway_closed_loop_test SOURCES gateway_closed_loop_test.cc
-    LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")
+    LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common
+      nlohmann_json::nlohmann_json LABELS "service")
   # The same fixture with mutual TLS and the role checks (certificates from scripts/make_certs.sh).
   ct_add_test(NAME gateway_tls_test SOURCES gateway_tls_test.cc
     LIBS ct_test_stack ct_store ct_sim_cell ct_pipeline ct_encoder ct_grpc ct_service_common LABELS "service")

@@ -8,6 +8,12 @@
 // this test checks the plumbing, not generalisation.
 #include "tests/gateway/closed_loop_fixture.h"
 
+#include <tuple>
+
+#include <nlohmann/json.hpp>
+
+#include "common/util/csv.h"
+
 namespace concepttree::closed_loop_test {
 namespace {
 
@@ -88,6 +94,64 @@ TEST_F(ClosedLoop, AutonomousEpisode) {
   EXPECT_TRUE(rep.completed()) << rep.end_reason();
   EXPECT_EQ(rep.steps_size(), static_cast<int>(sim::GetTask(kTask).num_steps()));
   for (const auto& d : Audit(rep.episode_id())) EXPECT_TRUE(d.expected_skill().empty());
+  // Every step says where its time went, hop by hop, and `ctree audit --timings` shows it.
+  for (const auto& s : rep.steps()) {
+    const v1::DecisionTimings& t = s.timings();
+    EXPECT_GT(t.ingest_ms(), 0) << "step " << s.step();
+    EXPECT_GT(t.encode_ms(), 0);
+    EXPECT_GT(t.concept_ms(), t.encode_ms()) << "the concept call contains the encoder";
+    EXPECT_GT(t.predict_ms(), t.concept_ms()) << "the policy call contains the concept call";
+    EXPECT_GT(t.store_ms(), 0);
+    EXPECT_GT(t.command_ms(), 0);
+  }
+  auto [code, out] = Ctree({"audit", "--episode", rep.episode_id(), "--timings", "--store", stack_->Address("store")});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("ms: ingest "));
+  EXPECT_THAT(out, HasSubstr(" policy call "));
+}
+
+// `ctree bench decide` on this stack: robots through the whole path, then the policy alone;
+// its figures come out as JSON (no timing is asserted, only that they were measured).
+TEST_F(ClosedLoop, BenchDecideDrivesRobotsThroughTheStack) {
+  const std::string json = ::testing::TempDir() + "/bench_decide.json";
+  const std::vector<std::string> at = {"--gateway", stack_->Address("gateway"), "--ingest", stack_->Address("ingest"),
+                                       "--policy", stack_->Address("policy"), "--store", stack_->Address("store"),
+                                       "--task", kTask};
+  auto bench = [&](std::vector<std::string> flags) {
+    flags.insert(flags.begin(), {"bench", "decide"});
+    flags.insert(flags.end(), at.begin(), at.end());
+    return Ctree(flags);
+  };
+  auto [code, out] = bench({"--robots", "2", "--hz", "10", "--duration", "3", "--episode-steps", "4", "--json", json});
+  ASSERT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("2 robots at 10 Hz"));
+  auto j = nlohmann::json::parse(*util::ReadFile(json));
+  EXPECT_EQ(j["path"], "whole");
+  EXPECT_GT(j["decisions"].get<int>(), 4);
+  EXPECT_EQ(j["errors"].get<int>(), 0) << j["error_samples"].dump();
+  EXPECT_GT(j["episodes"].get<int>(), 1);
+  EXPECT_GT(j["frames_stored"].get<int>(), 0) << "the bench robots' frames carry their episode";
+  EXPECT_GT(j["end_to_end_ms"]["n"].get<int>(), 0);
+  EXPECT_GT(j["end_to_end_ms"]["p50"].get<double>(), 0);
+  EXPECT_EQ(j["hops_ms"]["tree"]["n"], j["decisions"]);
+  EXPECT_GT(j["hops_ms"]["gateway -> policy call"]["p50"].get<double>(), 0);
+
+  std::tie(code, out) = bench({"--robots", "3", "--hz", "20", "--duration", "2", "--policy-only", "--json", json});
+  ASSERT_EQ(code, 0) << out;
+  j = nlohmann::json::parse(*util::ReadFile(json));
+  EXPECT_EQ(j["path"], "policy");
+  EXPECT_GT(j["decisions"].get<int>(), 10);
+  EXPECT_EQ(j["errors"].get<int>(), 0) << j["error_samples"].dump();
+
+  // Bad input: one line naming the problem, nothing run.
+  std::tie(code, out) = bench({"--robots", "0"});
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(out, HasSubstr("--robots must be in 1..256, got 0"));
+  std::tie(code, out) = bench({"--hz", "500"});
+  EXPECT_THAT(out, HasSubstr("--hz must be in 0.1..100"));
+  std::tie(code, out) = Ctree({"bench", "decide", "--gateway", "10.1.2.3:50056", "--duration", "1"});
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(out, HasSubstr("is not a loopback address"));
 }
 
 TEST_F(ClosedLoop, SupervisedEpisodeStoresTheOverride) {
