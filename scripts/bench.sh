@@ -5,19 +5,26 @@
 # dnn against PyTorch eager on the same input and threads. Every figure is a ratio or a time
 # measured in this run on this machine; rows the script cannot measure yet say so.
 #
-#   scripts/bench.sh [--out docs/BENCHMARKS.md] [--threads 1]
+# Then the service path on a stack it starts on loopback (scripts/bench_services.sh): training
+# over RPC, decisions through the whole path for one robot and for fleets at 10 Hz (`ctree bench
+# decide`), the policy service alone, the store's frame rate; and a plot of p99 against robots.
 #
-# Not part of scripts/test.sh (no timed assertions in the suite). About 5 min on 2 cores.
+#   scripts/bench.sh [--out docs/BENCHMARKS.md] [--threads 1] [--seconds 20]
+#
+# Not part of scripts/test.sh (no timed assertions in the suite). About 17 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=docs/BENCHMARKS.md
 threads=1
+seconds=20
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out) out=$2; shift 2 ;;
+    --seconds) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || { echo "bench.sh: --seconds needs a positive integer" >&2; exit 2; }
+      seconds=$2; shift 2 ;;
     --threads) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || { echo "bench.sh: --threads needs a positive integer" >&2; exit 2; }
       threads=$2; shift 2 ;;
-    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -25,7 +32,8 @@ build=${CT_BUILD_DIR:-build}
 py=/usr/bin/python3
 export CCACHE_DIR=${CCACHE_DIR:-$PWD/.ccache}
 [[ -f $build/CMakeCache.txt ]] || cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-cmake --build "$build" --target tree_bench concept_layer_bench perception_bench onnx_bench >/dev/null
+cmake --build "$build" --target tree_bench concept_layer_bench perception_bench onnx_bench ctree store_service \
+  concept_service policy_service ingest_service trainer_service gateway_service labeler_service sim_controller >/dev/null
 work=$(mktemp -d /tmp/ct-bench.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 
@@ -45,10 +53,14 @@ $py scripts/export_resnet18.py --random-init 0 --out "$work/resnet18.onnx" > "$w
 CT_BENCH_ONNX="$work/resnet18.onnx" CT_BENCH_THREADS=$threads "$build/bin/onnx_bench" \
   --benchmark_out="$work/onnx.json" --benchmark_out_format=json >/dev/null
 $py bench/torch_forward_timing.py --threads "$threads" --seconds 5 > "$work/torch.json"
+echo "== the service path (scripts/bench_services.sh)"
+CT_BUILD_DIR=$build scripts/bench_services.sh "$work/services" --seconds "$seconds"
 
-$py - "$work" "$out" "$threads" <<'PY'
+$py - "$work" "$out" "$threads" "$seconds" <<'PY'
 import datetime, json, os, platform, subprocess, sys
-work, out, threads = sys.argv[1], sys.argv[2], int(sys.argv[3])
+work, out, threads, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+sys.path.insert(0, "scripts")
+import bench_services_rows
 class Results(dict):
     """Benchmarks by name; a lookup takes the name without Google Benchmark's "/min_time:..." suffixes."""
     def __getitem__(self, key):
@@ -103,14 +115,9 @@ table = [
      "≤ 1.0× torch's time", "%.1f ms" % cv, "torch: %.1f ms (median of %d)" % (th, torch["runs"]), "%.2f× torch's time" % (cv / th),
      status(cv / th <= 1.0)),
 ]
-not_built = [
-    ("training job over RPC, features cached / cold", "≤ 10 s / reported"),
-    ("decision over gRPC, frame in at ingest → command at the controller, classic, one robot", "p50 ≤ 5 ms, p99 ≤ 10 ms"),
-    ("the same with ResNet-18", "p99 ≤ 60 ms"),
-    ("simulated robots at 10 Hz through the whole path, 0 errors, p99 ≤ 100 ms", "≥ 32"),
-    ("the policy service alone, same bound", "≥ 64"),
-    ("store: frames per second ingested with durable commits", "reported"),
-]
+services = bench_services_rows.Rows(os.path.join(work, "services"), status)
+table += services.table
+services.write_plot(os.path.join(os.path.dirname(os.path.abspath(out)), "benchmarks", "p99_vs_robots.svg"))
 now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 with open(out, "w") as f:
     f.write("# Benchmarks\n\n")
@@ -128,18 +135,15 @@ with open(out, "w") as f:
             "  batched, cache-blocked traversal yet.\n"
             "* **ResNet-18 in OpenCV dnn.** OpenCV 4.6's CPU convolutions against PyTorch 1.13's on one\n"
             "  thread; the pretrained path's encode cost is dominated by it.\n")
-    f.write("\n## Rows the script does not measure yet\n\n"
-            "These need `ctree bench decide` (robots driven through the running stack with per-hop times), which is not\n"
-            "built yet. The figures measured so far by other means are in docs/RELIABILITY.md (the load test: 4 robots at\n"
-            "10 Hz for 300 s, 0 errors, p50 21 ms / p99 374 ms through the whole path) and docs/DEPLOY.md (the policy\n"
-            "service alone holds 32 robots at 10 Hz with p99 75 ms).\n\n| figure | goal |\n|---|---|\n")
-    for r in not_built:
-        f.write("| " + " | ".join(r) + " |\n")
+    f.write(services.notes)
+    f.write(services.sections(seconds))
     f.write("\n## Commands\n\n```\n/usr/bin/python3 bench/tree_bench_data.py --out DIR          # data, sklearn's timing and tree\n"
             "CT_TREE_BENCH_DATA=DIR build/bin/tree_bench               # ours; checks identity first\n"
             "build/bin/concept_layer_bench\nbuild/bin/perception_bench --benchmark_filter=ClassicEncoder\n"
             "/usr/bin/python3 scripts/export_resnet18.py --random-init 0 --out R.onnx\n"
             "CT_BENCH_ONNX=R.onnx CT_BENCH_THREADS=%d build/bin/onnx_bench\n"
-            "/usr/bin/python3 bench/torch_forward_timing.py --threads %d\n```\n" % (threads, threads))
+            "/usr/bin/python3 bench/torch_forward_timing.py --threads %d\n"
+            "scripts/bench_services.sh WORK --seconds %d               # the service rows (ctree bench decide)\n```\n"
+            % (threads, threads, seconds))
 print(open(out).read())
 PY

@@ -58,20 +58,40 @@ absl::Status CheckDecisionRefs(Database& db, const v1::Decision& d) {
   return absl::OkStatus();
 }
 
+// The stored frame a decision names by its stream coordinates (0: not stored yet).
+absl::StatusOr<int64_t> FrameByStreamPosition(Database& db, const v1::Decision& d) {
+  if (!d.has_frame_sequence() || d.episode_id().empty()) return 0;
+  ASSIGN_OR_RETURN(Statement q, db.Prepare("SELECT frame_id FROM frames WHERE episode_id = ? AND sequence = ? AND "
+                                           "robot_id = ? AND camera_id = ? ORDER BY frame_id DESC LIMIT 1"));
+  q.BindText(1, d.episode_id());
+  q.BindInt64(2, d.frame_sequence());
+  q.BindText(3, d.robot_id());
+  q.BindText(4, d.camera_id());
+  ASSIGN_OR_RETURN(bool row, q.Step());
+  return row ? q.ColumnInt64(0) : 0;
+}
+
 absl::Status InsertDecisionRow(Database& db, const v1::Decision& d) {
+  int64_t frame_id = d.frame_id();
+  if (frame_id == 0) {
+    ASSIGN_OR_RETURN(frame_id, FrameByStreamPosition(db, d));
+  }
   ASSIGN_OR_RETURN(Statement q,
                    db.Prepare("INSERT INTO decisions (decision_id, model_version, episode_id, robot_id, frame_id, "
                               "step, concepts, previous_concepts, path, skill, min_margin, time_ns, "
-                              "expected_skill) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+                              "expected_skill, camera_id, frame_sequence) "
+                              "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
   q.BindText(1, d.decision_id());
   q.BindText(2, d.model_version());
   q.BindTextOrNull(3, d.episode_id());
   q.BindText(4, d.robot_id());
-  if (d.frame_id() == 0) {
+  if (frame_id == 0) {
     q.BindNull(5);
   } else {
-    q.BindInt64(5, d.frame_id());
+    q.BindInt64(5, frame_id);
   }
+  q.BindText(14, d.camera_id());
+  q.BindInt64(15, d.has_frame_sequence() ? d.frame_sequence() : -1);
   q.BindInt(6, d.step());
   q.BindBlob(7, d.concepts().SerializeAsString());
   q.BindBlob(8, d.previous_concepts().SerializeAsString());

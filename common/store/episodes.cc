@@ -284,7 +284,20 @@ absl::StatusOr<int64_t> Store::InsertFrame(const v1::Frame& f, NewFileSet* new_f
     q.BindNull(18);
   }
   RETURN_IF_ERROR(q.Run());
-  return db_->LastInsertRowId();
+  const int64_t frame_id = db_->LastInsertRowId();
+  if (!f.episode_id().empty()) {
+    // Decisions made on this frame before it was stored (they named its stream position).
+    ASSIGN_OR_RETURN(Statement link,
+                     db_->Prepare("UPDATE decisions SET frame_id = ? WHERE frame_id IS NULL AND episode_id = ? AND "
+                                  "robot_id = ? AND camera_id = ? AND frame_sequence = ?"));
+    link.BindInt64(1, frame_id);
+    link.BindText(2, f.episode_id());
+    link.BindText(3, f.robot_id());
+    link.BindText(4, f.camera_id());
+    link.BindInt64(5, f.sequence());
+    RETURN_IF_ERROR(link.Run());
+  }
+  return frame_id;
 }
 
 absl::StatusOr<v1::Frame> Store::PutFrame(const v1::Frame& frame) {

@@ -310,6 +310,16 @@ CREATE INDEX label_answers_by_image ON label_answers (task, image_sha256, concep
 CREATE INDEX label_answers_by_episode ON label_answers (episode_id, annotator, time_ns);
 )sql";
 
+// Version 6: a decision names its camera frame by stream coordinates (camera, sequence) so
+// that it need not wait for ingest to store the frame: the store links decision and frame
+// (frame_id) when the second of the two arrives.
+constexpr char kSchemaV6[] = R"sql(
+ALTER TABLE decisions ADD COLUMN camera_id TEXT NOT NULL DEFAULT '';
+ALTER TABLE decisions ADD COLUMN frame_sequence INTEGER NOT NULL DEFAULT -1;
+CREATE INDEX decisions_awaiting_frame ON decisions (episode_id, robot_id, camera_id, frame_sequence)
+  WHERE frame_id IS NULL;
+)sql";
+
 constexpr char kCreateVersionTable[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_version (
   version      INTEGER PRIMARY KEY NOT NULL,
@@ -336,6 +346,7 @@ const std::vector<Migration>& StoreMigrations() {
       {3, "episode reports", kSchemaV3},
       {4, "counterfactuals", kSchemaV4},
       {5, "VLM label answers", kSchemaV5},
+      {6, "decisions linked to their frame by camera and sequence", kSchemaV6},
   };
   return *migrations;
 }

@@ -30,7 +30,7 @@ struct Migration {
   std::string sql;  // one or more statements
 };
 
-inline constexpr int kStoreSchemaVersion = 5;
+inline constexpr int kStoreSchemaVersion = 6;
 
 // The store's migrations, versions 1..kStoreSchemaVersion in order.
 const std::vector<Migration>& StoreMigrations();

@@ -53,7 +53,7 @@ absl::Status ParseBlob(const std::string& bytes, google::protobuf::Message* m, c
 const char kDecisionColumns[] =
     "d.decision_id, d.model_version, coalesce(d.episode_id, ''), d.robot_id, coalesce(d.frame_id, 0), d.step, "
     "d.concepts, d.previous_concepts, d.path, d.skill, d.min_margin, d.time_ns, d.expected_skill, "
-    "EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id)";
+    "EXISTS (SELECT 1 FROM interventions i WHERE i.decision_id = d.decision_id), d.camera_id, d.frame_sequence";
 
 absl::StatusOr<v1::Decision> DecisionFromRow(const Statement& q) {
   v1::Decision d;
@@ -73,6 +73,8 @@ absl::StatusOr<v1::Decision> DecisionFromRow(const Statement& q) {
   SetTime(q.ColumnInt64(11), d.mutable_time());
   d.set_expected_skill(q.ColumnText(12));
   d.set_intervened(q.ColumnBool(13));
+  d.set_camera_id(q.ColumnText(14));
+  if (const int64_t seq = q.ColumnInt64(15); seq >= 0) d.set_frame_sequence(seq);
   return d;
 }
 

@@ -96,7 +96,7 @@ void EpisodeRunner::WarmUp() {
   if (auto f = state_->peers.latest_frame(q); f.ok()) {
     v1::PredictRequest p;
     p.set_task(e_->task);
-    *p.mutable_frame() = *f;
+    *p.mutable_frame() = f->frame();
     p.mutable_frame()->set_frame_id(0);
     p.set_robot_id(e_->robot_id);
     p.set_dry_run(true);
@@ -219,12 +219,15 @@ absl::StatusOr<v1::Frame> EpisodeRunner::FetchFrame() {
     auto f = state_->peers.latest_frame(q);
     const bool answered_at_once = state_->Now() - asked < kFramePoll;
     if (f.ok()) {
-      // Prefer a stored frame so that the decision links to it, but do not let a slow store
-      // age the decision: wait at most stored_frame_wait_ms after a fresh frame appeared.
+      // With stored_frame_wait_ms > 0, prefer a stored frame (frame_id in the step record too),
+      // but do not let a slow store age the decision: wait at most that long after a fresh
+      // frame appeared, and not at all for a frame ingest does not store.
       if (!first_fresh) first_fresh = state_->Now();
-      if (f->frame_id() > 0 || state_->Now() - *first_fresh > std::chrono::milliseconds(o.stored_frame_wait_ms))
-        return *f;
-      unstored = *f;
+      const v1::Frame& fr = f->frame();
+      if (fr.frame_id() > 0 || !f->will_be_stored() ||
+          state_->Now() - *first_fresh >= std::chrono::milliseconds(o.stored_frame_wait_ms))
+        return fr;
+      unstored = fr;
     } else {
       if (!Retryable(f.status().code())) return f.status();
       last = f.status();
@@ -435,7 +438,7 @@ int64_t EpisodeRunner::LatestSequence() {
   q.set_robot_id(e_->robot_id);
   q.set_camera_id(e_->camera);
   auto f = state_->peers.latest_frame(q);
-  return f.ok() ? f->sequence() : 0;
+  return f.ok() ? f->frame().sequence() : 0;
 }
 
 }  // namespace concepttree::services

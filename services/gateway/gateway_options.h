@@ -37,7 +37,7 @@ struct GatewayPeers {
   // store.CreateEpisode (decisions and frames of the episode refer to it).
   std::function<absl::StatusOr<v1::Episode>(const v1::Episode&)> create_episode;
   // ingest.GetLatestFrame.
-  std::function<absl::StatusOr<v1::Frame>(const v1::GetLatestFrameRequest&)> latest_frame;
+  std::function<absl::StatusOr<v1::GetLatestFrameResponse>(const v1::GetLatestFrameRequest&)> latest_frame;
   // policy.Predict (the policy stores the decision and says where its time went).
   std::function<absl::StatusOr<v1::PredictResponse>(const v1::PredictRequest&)> predict;
   // store.PutOverride.
@@ -67,8 +67,10 @@ struct GatewayOptions {
   int observation_timeout_ms = 15000;
   // How long to wait for a camera frame newer than the last command's end.
   int frame_wait_ms = 5000;
-  // How long to wait for that frame to be stored (frame_id set) before deciding anyway.
-  int stored_frame_wait_ms = 1500;
+  // How long to wait for that frame to be stored (frame_id set) before deciding anyway. 0: decide
+  // at once; the decision names the frame's stream position and the store links the two when
+  // ingest stores the frame (schema v6), so the decision does not wait for a commit.
+  int stored_frame_wait_ms = 0;
   // After a cancel (deadline, abort), how long the controller has to confirm.
   int cancel_grace_ms = 3000;
   // How long a connected controller has to acknowledge an e-stop (EStopAcknowledged) before

@@ -56,11 +56,9 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
     return r.report();
   };
   // Ingest holds the call for at most q.wait_ms: the deadline is that plus a short margin.
-  p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::Frame> {
+  p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::GetLatestFrameResponse> {
     const int ms = static_cast<int>(std::min<int64_t>(q.wait_ms(), 10000)) + std::min(deadline_ms, 2000);
-    ASSIGN_OR_RETURN(auto r, Call("ingest.GetLatestFrame", ms, *ingest,
-                                  &v1::IngestService::StubInterface::GetLatestFrame, q));
-    return r.frame();
+    return Call("ingest.GetLatestFrame", ms, *ingest, &v1::IngestService::StubInterface::GetLatestFrame, q);
   };
   p.predict = [policy, deadline_ms](const v1::PredictRequest& q) -> absl::StatusOr<v1::PredictResponse> {
     return Call("policy.Predict", deadline_ms, *policy, &v1::PolicyService::StubInterface::Predict, q);

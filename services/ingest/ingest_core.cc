@@ -184,11 +184,12 @@ absl::StatusOr<v1::Frame> IngestEngine::Latest(const std::string& robot, const s
   q.set_camera_id(camera);
   q.set_max_age_ms(max_age_ms);
   q.set_min_sequence(min_sequence);
-  return Latest(q);
+  ASSIGN_OR_RETURN(v1::GetLatestFrameResponse r, Latest(q));
+  return std::move(*r.mutable_frame());
 }
 
-absl::StatusOr<v1::Frame> IngestEngine::Latest(const v1::GetLatestFrameRequest& q,
-                                               const std::function<bool()>& cancelled) {
+absl::StatusOr<v1::GetLatestFrameResponse> IngestEngine::Latest(const v1::GetLatestFrameRequest& q,
+                                                                const std::function<bool()>& cancelled) {
   using Clock = std::chrono::steady_clock;
   const std::string camera = q.camera_id().empty() ? "side" : q.camera_id();
   const auto until = Clock::now() + std::chrono::milliseconds(std::max<int64_t>(0, q.wait_ms()));
@@ -201,7 +202,13 @@ absl::StatusOr<v1::Frame> IngestEngine::Latest(const v1::GetLatestFrameRequest& 
     const auto now = Clock::now();
     if (f.ok() && !seen) seen = now;
     const bool settled = f.ok() && (f->frame_id() > 0 || !will_store || now - *seen >= stored_wait);
-    if (settled || now >= until || stop_ || (cancelled && cancelled())) return f;
+    if (settled || now >= until || stop_ || (cancelled && cancelled())) {
+      if (!f.ok()) return f.status();
+      v1::GetLatestFrameResponse r;
+      *r.mutable_frame() = std::move(*f);
+      r.set_will_be_stored(will_store);
+      return r;
+    }
     auto wake = std::min(until, now + std::chrono::milliseconds(50));
     if (f.ok()) wake = std::min(wake, *seen + stored_wait);
     frame_cv_.wait_until(lock, wake);

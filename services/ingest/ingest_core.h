@@ -76,8 +76,8 @@ class IngestEngine {
   // once one is there, up to `stored_wait_ms` for its frame_id; woken by every new or stored
   // frame, so it answers as soon as the frame exists. `cancelled` (the caller gave up) is
   // checked at least every 50 ms; the last error is answered when the wait ends.
-  absl::StatusOr<v1::Frame> Latest(const v1::GetLatestFrameRequest& request,
-                                   const std::function<bool()>& cancelled = {});
+  absl::StatusOr<v1::GetLatestFrameResponse> Latest(const v1::GetLatestFrameRequest& request,
+                                                   const std::function<bool()>& cancelled = {});
   v1::StreamStats Stats(const std::string& robot, const std::string& camera);
   std::vector<v1::StreamStats> AllStats();
   void Stop();

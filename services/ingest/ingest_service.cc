@@ -55,7 +55,7 @@ grpc::Status IngestServiceImpl::GetLatestFrame(grpc::ServerContext* ctx, const v
         absl::StrCat("wait_ms ", req->wait_ms(), " is above the limit of ", kMaxFrameWaitMs, " ms")));
   auto f = engine_->Latest(*req, [ctx] { return ctx->IsCancelled(); });
   if (!f.ok()) return ToGrpcStatus(f.status());
-  *out->mutable_frame() = std::move(*f);
+  *out = std::move(*f);
   return grpc::Status::OK;
 }
 

@@ -154,6 +154,10 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
   d.set_episode_id(req.episode_id());
   d.set_robot_id(req.robot_id().empty() ? req.frame().robot_id() : req.robot_id());
   d.set_frame_id(req.frame().frame_id());
+  if (!req.frame().image().empty()) {  // a camera frame: the store links it when ingest stores it
+    d.set_camera_id(req.frame().camera_id().empty() ? "side" : req.frame().camera_id());
+    d.set_frame_sequence(req.frame().sequence());
+  }
   d.set_step(req.step());
   *d.mutable_concepts() = ToVector(c, p);
   if (p.history()) *d.mutable_previous_concepts() = ToVector(prev ? *prev : c, p);

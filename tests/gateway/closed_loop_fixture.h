@@ -383,8 +383,13 @@ class ClosedLoop : public ::testing::Test {
       EXPECT_EQ(d.skill(), s.predicted_skill());
       EXPECT_EQ(d.model_version(), *model_version_);
       EXPECT_GT(d.path().steps_size(), 0);
+      // The gateway decides without waiting for the store; the store links the decision to
+      // its frame when ingest stores it (by camera and sequence).
       EXPECT_GT(d.frame_id(), 0) << "the decision links to its stored frame";
-      EXPECT_EQ(d.frame_id(), s.frame_id());
+      EXPECT_EQ(d.frame_sequence(), s.frame_sequence());
+      if (s.frame_id() > 0) {
+        EXPECT_EQ(d.frame_id(), s.frame_id());
+      }
       if (s.command_id().empty()) continue;
       const v1::CommandResult r = Result(s.command_id());
       EXPECT_EQ(r.state(), s.command_state());

@@ -78,8 +78,10 @@ struct FakePeers {
       episodes.push_back(e);
       return e;
     };
-    p.latest_frame = [this](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::Frame> {
-      v1::Frame f;
+    p.latest_frame = [this](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::GetLatestFrameResponse> {
+      v1::GetLatestFrameResponse r;
+      r.set_will_be_stored(true);  // an ingest that stores every frame
+      v1::Frame& f = *r.mutable_frame();
       f.set_robot_id(q.robot_id());
       // A camera at ~1 kHz: every poll sees a newer frame.
       const int64_t seq = ++sequence;
@@ -89,7 +91,7 @@ struct FakePeers {
       f.set_image("png");
       f.set_encoding(v1::IMAGE_ENCODING_PNG);
       SetNowTs(f.mutable_receive_time(), -frame_age_ms);
-      return f;
+      return r;
     };
     p.predict = [this](const v1::PredictRequest& q) -> absl::StatusOr<v1::PredictResponse> {
       std::lock_guard<std::mutex> lock(mu);

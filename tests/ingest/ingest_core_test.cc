@@ -128,7 +128,7 @@ TEST(IngestEngine, AWaitingRequestIsAnsweredByTheFrameItWaitsFor) {
   const double waited = MsSince(asked);
   camera.join();
   ASSERT_TRUE(f.ok()) << f.status();
-  EXPECT_EQ(f->sequence(), 2);
+  EXPECT_EQ(f->frame().sequence(), 2);
   EXPECT_GE(waited, 90);
   EXPECT_LT(waited, 7000) << "answered by the frame, not by the end of the wait";
   // No frame comes: the wait ends with the reason.
@@ -165,16 +165,18 @@ TEST(IngestEngine, AWaitingRequestGetsTheStoredFrameIdOnceTheStoreHasIt) {
   ASSERT_TRUE(engine.Accept(tagged, stream).ok());
   auto at_once = engine.Latest(Wait(1, 8000, 0));
   ASSERT_TRUE(at_once.ok());
-  EXPECT_EQ(at_once->frame_id(), 0) << "no stored wait asked: answered before the commit";
+  EXPECT_EQ(at_once->frame().frame_id(), 0) << "no stored wait asked: answered before the commit";
+  EXPECT_TRUE(at_once->will_be_stored());
   auto stored = engine.Latest(Wait(1, 8000, 4000));
   ASSERT_TRUE(stored.ok());
-  EXPECT_EQ(stored->frame_id(), 501);
+  EXPECT_EQ(stored->frame().frame_id(), 501);
   // A frame outside any episode is not stored: no wait for an id that never comes.
   ASSERT_TRUE(engine.Accept(CameraFrame(2, 320, 240), stream).ok());
   const auto asked = std::chrono::steady_clock::now();
   auto untagged = engine.Latest(Wait(2, 8000, 4000));
   ASSERT_TRUE(untagged.ok());
-  EXPECT_EQ(untagged->frame_id(), 0);
+  EXPECT_EQ(untagged->frame().frame_id(), 0);
+  EXPECT_FALSE(untagged->will_be_stored());
   EXPECT_LT(MsSince(asked), 3000);
   engine.Stop();
 }

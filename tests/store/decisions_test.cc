@@ -86,6 +86,44 @@ TEST_P(StoreTest, DecisionsOfALiveRunNeedNoStoredEpisode) {
   EXPECT_EQ(store_->GetDecision("d-1")->episode_id(), "live-run-7");
 }
 
+// A decision made before ingest stored its frame names the frame's stream position; the store
+// links the two when the second arrives, in either order (schema v6).
+TEST_P(StoreTest, ADecisionIsLinkedToItsFrameWhicheverIsStoredFirst) {
+  AddModel("m1");
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-1")));
+  auto named = [this](const std::string& id, int64_t sequence) {
+    v1::Decision d = MakeDecision(id, 1700000500, "open(fridge)");
+    d.set_episode_id("ep-1");
+    d.set_robot_id("panda-1");
+    d.set_camera_id("side");
+    d.set_frame_sequence(sequence);
+    return d;
+  };
+  // The decision first (it did not wait for the store), then its frame.
+  ASSERT_OK(store_->PutDecision(named("d-early", 7)));
+  EXPECT_EQ(store_->GetDecision("d-early")->frame_id(), 0);
+  const int64_t f7 = store_->PutFrame(MakeFrame("ep-1", 7, 0, 0))->frame_id();
+  auto early = store_->GetDecision("d-early");
+  ASSERT_TRUE(early.ok()) << early.status();
+  EXPECT_EQ(early->frame_id(), f7);
+  EXPECT_EQ(early->camera_id(), "side");
+  EXPECT_EQ(early->frame_sequence(), 7);
+  // The frame first, then a decision naming it.
+  const int64_t f8 = store_->PutFrame(MakeFrame("ep-1", 8, 0, 1))->frame_id();
+  ASSERT_OK(store_->PutDecision(named("d-late", 8)));
+  EXPECT_EQ(store_->GetDecision("d-late")->frame_id(), f8);
+  // Another robot's frame at the same sequence, or another episode's, links nothing.
+  ASSERT_OK(store_->PutDecision(named("d-none", 9)));
+  v1::Frame other = MakeFrame("ep-1", 9, 0, 2);
+  other.set_robot_id("panda-2");
+  ASSERT_OK(store_->PutFrame(other));
+  EXPECT_EQ(store_->GetDecision("d-none")->frame_id(), 0);
+  EXPECT_TRUE(store_->GetDecision("d-none")->has_frame_sequence());
+  // A decision from concepts names no frame.
+  ASSERT_OK(store_->PutDecision(MakeDecision("d-concepts", 1700000600, "open(fridge)")));
+  EXPECT_FALSE(store_->GetDecision("d-concepts")->has_frame_sequence());
+}
+
 // ----------------------------------------------------------------------------------------
 // Interventions and overrides
 

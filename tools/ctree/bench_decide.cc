@@ -98,8 +98,10 @@ void AddHops(const v1::DecisionTimings& t, DecideBenchResult& r) {
 void DriveRobot(const DecideBenchOptions& o, const std::string& robot_id, simctl::BenchRobot& robot,
                 Clock::time_point until, Tally& tally) {
   auto gateway = v1::GatewayService::NewStub(services::MakeChannel(o.addresses.gateway));
-  const int deadline_ms = static_cast<int>(o.episode_steps * 3000.0 / o.hz) + 30000;
   while (Clock::now() < until) {
+    // An episode started before the end may finish after it: its steps at a third of the rate, and
+    // half a minute more.
+    const int deadline_ms = static_cast<int>(o.episode_steps * 3000.0 / o.hz) + 30000;
     v1::RunEpisodeRequest req;
     req.set_task(o.task);
     req.set_robot_id(robot_id);
