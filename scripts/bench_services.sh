@@ -68,7 +68,7 @@ timed() {  # timed NAME CMD...: wall seconds of CMD into WORK/NAME.seconds
 echo "== training over RPC: ResNet-18 (random weights), then the classic encoder cold and cached"
 /usr/bin/python3 scripts/export_resnet18.py --random-init 0 --out "$work/resnet18.onnx" > "$work/export.txt" 2>&1
 timed train_resnet18 $ctree train "${A[@]}" --task "$task" --steps 1000 --seed 0 --activate \
-  --encoder onnx --onnx-model "$(realpath "$work/resnet18.onnx")" --onnx-pooling global
+  --encoder onnx --onnx-model "$(realpath "$work/resnet18.onnx")" --onnx-pooling global --onnx-input-size 224
 bench() {  # bench NAME FLAGS...
   echo "   bench decide $*" | cut -c1-120
   local name=$1; shift

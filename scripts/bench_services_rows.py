@@ -7,7 +7,8 @@ import os
 P99_BOUND_MS = 100.0
 HOP_ORDER = [
     "ingest (decode, crop, resize)", "frame ready -> gateway", "gateway -> policy call", "policy -> concept call",
-    "concept: decode", "concept: encoder", "concept: concept layer", "tree", "store decision", "command -> controller",
+    "concept: decode", "concept: encoder", "concept: concept layer", "tree", "store decision",
+    "command record (PENDING)", "command -> controller",
 ]
 
 
@@ -57,7 +58,7 @@ class Rows:
                          "classic encoder: features cached / cold", "≤ 10 s / reported",
                          "%.1f s / %.1f s" % (cached, cold), "—", "—", st(cached <= 10)))
         if resnet is not None:
-            rows.append(("the same job with ResNet-18 (random weights, global pooling), features cold", "reported",
+            rows.append(("the same job with ResNet-18 (random weights, 224×224, global pooling), features cold", "reported",
                          "%.1f s" % resnet, "—", "—", "reported"))
         one, text = self._e2e("decide_classic_1")
         rows.append(("decision over gRPC, frame written to the camera stream → command at the controller, classic, "
@@ -68,7 +69,7 @@ class Rows:
                      "p50 ≤ 5 ms, p99 ≤ 10 ms", text, "—", "—",
                      st(raw is not None and raw["end_to_end_ms"]["p50"] <= 5 and raw["end_to_end_ms"]["p99"] <= 10)))
         res, text = self._e2e("decide_resnet18_1")
-        rows.append(("the same with ResNet-18 (frames stored)", "p99 ≤ 60 ms", text, "—", "—",
+        rows.append(("the same with ResNet-18 (224×224 input, frames stored)", "p99 ≤ 60 ms", text, "—", "—",
                      st(res is not None and res["end_to_end_ms"]["p99"] <= 60)))
         n = self._largest(self.fleet)
         tried = ", ".join(str(k) for k, _ in self.fleet)

@@ -336,7 +336,11 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   c->result.set_state(v1::COMMAND_STATE_PENDING);
   state_->ledger.Insert(c);
   robot->command_id = c->result.command_id();
-  if (!RecordAheadLocked(lock, c.get())) return c->result;
+  const auto recording = std::chrono::steady_clock::now();
+  const bool recorded = RecordAheadLocked(lock, c.get());
+  timings->set_command_record_ms(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording).count());
+  if (!recorded) return c->result;
   c->result.set_state(v1::COMMAND_STATE_SENT);
   c->deadline = state_->Now() + std::chrono::milliseconds(e_->command_timeout_ms);
   v1::ControllerSessionResponse m;

@@ -90,7 +90,8 @@ void AddHops(const v1::DecisionTimings& t, DecideBenchResult& r) {
       {"concept: decode", t.decode_ms()},               {"concept: encoder", t.encode_ms()},
       {"concept: concept layer", t.concept_layer_ms()}, {"policy -> concept call", t.concept_ms()},
       {"tree", t.tree_ms()},                            {"store decision", t.store_ms()},
-      {"gateway -> policy call", t.predict_ms()},       {"command -> controller", t.command_ms()}};
+      {"gateway -> policy call", t.predict_ms()},       {"command record (PENDING)", t.command_record_ms()},
+      {"command -> controller", t.command_ms()}};
   for (const auto& [name, ms] : hops) r.hop_ms[name].push_back(ms);
 }
 

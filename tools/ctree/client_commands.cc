@@ -353,9 +353,9 @@ absl::Status Predict(Args& a) {
 std::string TimingsLine(const v1::DecisionTimings& t) {
   return absl::StrFormat(
       "    ms: ingest %.2f  ready->gateway %.2f  decode %.2f  encoder %.2f  concept layer %.2f  concept call %.2f  "
-      "tree %.3f  store %.2f  policy call %.2f  command %.2f\n",
+      "tree %.3f  store %.2f  policy call %.2f  command record %.2f  command %.2f\n",
       t.ingest_ms(), t.frame_wait_ms(), t.decode_ms(), t.encode_ms(), t.concept_layer_ms(), t.concept_ms(), t.tree_ms(),
-      t.store_ms(), t.predict_ms(), t.command_ms());
+      t.store_ms(), t.predict_ms(), t.command_record_ms(), t.command_ms());
 }
 
 // decision id -> the hops its step recorded, from the episode's stored report.
