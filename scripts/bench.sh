@@ -9,7 +9,8 @@
 # over RPC, decisions through the whole path for one robot and for fleets at 10 Hz (`ctree bench
 # decide`), the policy service alone, the store's frame rate; and a plot of p99 against robots.
 #
-#   scripts/bench.sh [--out docs/BENCHMARKS.md] [--threads 1] [--seconds 20]
+#   scripts/bench.sh [--out docs/BENCHMARKS.md] [--threads 1] [--seconds 20] [--keep WORK]
+#   scripts/bench.sh --report-only WORK     # rewrite the page from a kept run's files
 #
 # Not part of scripts/test.sh (no timed assertions in the suite). About 17 min on 2 cores.
 set -euo pipefail
@@ -17,44 +18,61 @@ cd "$(dirname "$0")/.."
 out=docs/BENCHMARKS.md
 threads=1
 seconds=20
+keep=""
+report_only=""
 while [[ $# -gt 0 ]]; do
   case $1 in
+    --keep) keep=$2; shift 2 ;;
+    --report-only) [[ -d ${2:-} ]] || { echo "bench.sh: --report-only needs a kept run's folder" >&2; exit 2; }
+      report_only=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --seconds) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || { echo "bench.sh: --seconds needs a positive integer" >&2; exit 2; }
       seconds=$2; shift 2 ;;
     --threads) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || { echo "bench.sh: --threads needs a positive integer" >&2; exit 2; }
       threads=$2; shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
 build=${CT_BUILD_DIR:-build}
 py=/usr/bin/python3
 export CCACHE_DIR=${CCACHE_DIR:-$PWD/.ccache}
-[[ -f $build/CMakeCache.txt ]] || cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-cmake --build "$build" --target tree_bench concept_layer_bench perception_bench onnx_bench ctree store_service \
-  concept_service policy_service ingest_service trainer_service gateway_service labeler_service sim_controller >/dev/null
-work=$(mktemp -d /tmp/ct-bench.XXXXXX)
-trap 'rm -rf "$work"' EXIT
+measure() {
+  [[ -f $build/CMakeCache.txt ]] || cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake --build "$build" --target tree_bench concept_layer_bench perception_bench onnx_bench ctree store_service \
+    concept_service policy_service ingest_service trainer_service gateway_service labeler_service sim_controller >/dev/null
 
-echo "== tree: data and scikit-learn's timing (bench/tree_bench_data.py)"
-$py bench/tree_bench_data.py --out "$work/tree" > "$work/sklearn.json"
-echo "== tree: ours on the same data (identity with sklearn checked first)"
-CT_TREE_BENCH_DATA="$work/tree" "$build/bin/tree_bench" --benchmark_format=json --benchmark_out="$work/tree.json" \
-  --benchmark_out_format=json > "$work/tree.txt"
-grep -q "identical to sklearn: yes" "$work/tree.txt" || { cat "$work/tree.txt" >&2; echo "bench.sh: the tree differs from sklearn's" >&2; exit 1; }
-echo "== concept layer, classic encoder"
-"$build/bin/concept_layer_bench" --benchmark_out="$work/concept.json" --benchmark_out_format=json >/dev/null
-"$build/bin/perception_bench" --benchmark_filter=ClassicEncoder --benchmark_out="$work/perception.json" \
-  --benchmark_out_format=json >/dev/null
-echo "== ResNet-18 forward: OpenCV dnn against PyTorch eager, $threads thread(s)"
-$py scripts/export_resnet18.py --random-init 0 --out "$work/resnet18.onnx" > "$work/export.txt" 2>&1 \
-  || { cat "$work/export.txt" >&2; exit 1; }
-CT_BENCH_ONNX="$work/resnet18.onnx" CT_BENCH_THREADS=$threads "$build/bin/onnx_bench" \
-  --benchmark_out="$work/onnx.json" --benchmark_out_format=json >/dev/null
-$py bench/torch_forward_timing.py --threads "$threads" --seconds 5 > "$work/torch.json"
-echo "== the service path (scripts/bench_services.sh)"
-CT_BUILD_DIR=$build scripts/bench_services.sh "$work/services" --seconds "$seconds"
+  echo "== tree: data and scikit-learn's timing (bench/tree_bench_data.py)"
+  $py bench/tree_bench_data.py --out "$work/tree" > "$work/sklearn.json"
+  echo "== tree: ours on the same data (identity with sklearn checked first)"
+  CT_TREE_BENCH_DATA="$work/tree" "$build/bin/tree_bench" --benchmark_format=json --benchmark_out="$work/tree.json" \
+    --benchmark_out_format=json > "$work/tree.txt"
+  grep -q "identical to sklearn: yes" "$work/tree.txt" || { cat "$work/tree.txt" >&2; echo "bench.sh: the tree differs from sklearn's" >&2; exit 1; }
+  echo "== concept layer, classic encoder"
+  "$build/bin/concept_layer_bench" --benchmark_out="$work/concept.json" --benchmark_out_format=json >/dev/null
+  "$build/bin/perception_bench" --benchmark_filter=ClassicEncoder --benchmark_out="$work/perception.json" \
+    --benchmark_out_format=json >/dev/null
+  echo "== ResNet-18 forward: OpenCV dnn against PyTorch eager, $threads thread(s)"
+  $py scripts/export_resnet18.py --random-init 0 --out "$work/resnet18.onnx" > "$work/export.txt" 2>&1 \
+    || { cat "$work/export.txt" >&2; exit 1; }
+  CT_BENCH_ONNX="$work/resnet18.onnx" CT_BENCH_THREADS=$threads "$build/bin/onnx_bench" \
+    --benchmark_out="$work/onnx.json" --benchmark_out_format=json >/dev/null
+  $py bench/torch_forward_timing.py --threads "$threads" --seconds 5 > "$work/torch.json"
+  echo "== the service path (scripts/bench_services.sh)"
+  CT_BUILD_DIR=$build scripts/bench_services.sh "$work/services" --seconds "$seconds"
+  date -u +"%Y-%m-%d %H:%M UTC" > "$work/measured_at"
+  echo "$seconds" > "$work/seconds"
+  rm -rf "$work/services/stack" "$work/tree" "$work/resnet18.onnx" "$work/services/resnet18.onnx"
+}
+if [[ -n $report_only ]]; then
+  work=$report_only
+  seconds=$(cat "$work/seconds" 2>/dev/null || echo "$seconds")
+else
+  work=$(mktemp -d /tmp/ct-bench.XXXXXX)
+  if [[ -n $keep ]]; then trap 'mkdir -p "$keep" && cp -r "$work"/. "$keep"/ && rm -rf "$work"' EXIT
+  else trap 'rm -rf "$work"' EXIT; fi
+  measure
+fi
 
 $py - "$work" "$out" "$threads" "$seconds" <<'PY'
 import datetime, json, os, platform, subprocess, sys
@@ -118,7 +136,9 @@ table = [
 services = bench_services_rows.Rows(os.path.join(work, "services"), status)
 table += services.table
 services.write_plot(os.path.join(os.path.dirname(os.path.abspath(out)), "benchmarks", "p99_vs_robots.svg"))
-now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+measured = os.path.join(work, "measured_at")
+now = open(measured).read().strip() if os.path.exists(measured) else \
+    datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 with open(out, "w") as f:
     f.write("# Benchmarks\n\n")
     f.write("Generated by `scripts/bench.sh --threads %d` on %s: %s, %d cores, %s. Every ratio compares two\n"
@@ -130,9 +150,16 @@ with open(out, "w") as f:
     f.write("\n## What stands in the way of the missed goals\n\n"
             "* **Tree fit.** About two thirds of the fit is the in-node sort that scikit-learn's exact tie order needs\n"
             "  (docs/TREE.md). Issue 12's design, a fast split search that falls back to the exact path only near a tie,\n"
-            "  is not built yet.\n"
-            "* **Tree predict, batch.** Rows are predicted one call at a time over the flat node array; there is no\n"
-            "  batched, cache-blocked traversal yet.\n"
+            "  is not built, and on this data the fallback would run at every node: with balanced class weights\n"
+            "  sklearn's `weighted_n_left` and every node's `weighted_n_node_samples` are floating-point sums of mixed\n"
+            "  class weights in the order its introsort leaves the samples, each feature's sort starting from the order\n"
+            "  the previous feature's sort left, so the node arrays' last bits (compared bit for bit by the parity tests)\n"
+            "  depend on how every sort ordered its ties; and in the history-expanded rows each column holds 1,798 to\n"
+            "  2,000 distinct float32 values over 100,000 rows (every value 50 times: previous window x current window),\n"
+            "  so every sort has ties. A faster identical fit needs a faster implementation of the same introsort, or\n"
+            "  both cores across sibling nodes; neither is built.\n"
+            "* **Tree predict, batch.** Rows are predicted one call at a time over the flat node array (a data-dependent\n"
+            "  branch per level); a batched, branch-free traversal is not built.\n"
             "* **ResNet-18 in OpenCV dnn.** OpenCV 4.6's CPU convolutions against PyTorch 1.13's on one\n"
             "  thread; the pretrained path's encode cost is dominated by it.\n")
     f.write(services.notes)
@@ -143,7 +170,9 @@ with open(out, "w") as f:
             "/usr/bin/python3 scripts/export_resnet18.py --random-init 0 --out R.onnx\n"
             "CT_BENCH_ONNX=R.onnx CT_BENCH_THREADS=%d build/bin/onnx_bench\n"
             "/usr/bin/python3 bench/torch_forward_timing.py --threads %d\n"
-            "scripts/bench_services.sh WORK --seconds %d               # the service rows (ctree bench decide)\n```\n"
+            "scripts/bench_services.sh WORK --seconds %d               # the service rows (ctree bench decide)\n```\n\n"
+            "This run's files are in `docs/benchmarks/run/` (`scripts/bench.sh --keep DIR` keeps them);\n"
+            "`scripts/bench.sh --report-only docs/benchmarks/run` rewrites this page from them.\n"
             % (threads, threads, seconds))
 print(open(out).read())
 PY

@@ -99,10 +99,15 @@ class Rows:
         raw = self.runs.get("decide_classic_1_unstored")
         if one:
             out.append("* **One robot's decision.** The largest hops at p50 with frames stored: %s; with frames not "
-                       "stored: %s. \"frame ready -> gateway\" is the wait for the store to take the decision frame "
-                       "(PNG encode in ingest's writer, PutFrame, the fsyncs of synchronous=FULL), which the gateway "
-                       "takes so that the decision links to its stored frame. The ingest hop is the paper's "
-                       "preprocessing of a 1280×720 frame (copy, centre crop, area resize to 256×256).\n"
+                       "stored: %s. The decision does not wait for the store (the store links it to its frame "
+                       "later), but with frames stored ingest's writer (PNG encode, PutFrame, the fsyncs of "
+                       "synchronous=FULL) shares the two cores with it. The policy call holds the concept call, "
+                       "the decision's durable commit (\"store decision\") and two 196 KB frame copies over "
+                       "gRPC; the command waits for its PENDING record (nothing moves unrecorded). The ingest "
+                       "hop is the paper's preprocessing of a 1280×720 frame (copy, centre crop, area resize to "
+                       "256×256). What would close the gap, not built: the decision and command records "
+                       "committed together, the frame handed to the policy without a copy (one process, or "
+                       "shared memory), and the concept layer inside the policy service.\n"
                        % (self._hops_line(one), self._hops_line(raw) if raw else "not measured"))
         res = self.runs.get("decide_resnet18_1")
         if res:
@@ -112,7 +117,23 @@ class Rows:
         if bad:
             n, r = bad[0]
             out.append("* **Fleet.** The first size that breaks the bound, %d robots: %d errors, p99 %s; its largest "
-                       "hops at p50: %s.\n" % (n, r["errors"], _ms(r["end_to_end_ms"]["p99"]), self._hops_line(r)))
+                       "hops at p50: %s; ingest's queue dropped %d of the frames it should have stored and the bench's "
+                       "cameras missed %d ticks. The robots run on the same two cores as the stack: each streams raw "
+                       "1280×720 frames (2.76 MB) at 10 Hz, so %d robots write %.0f MB/s into ingest over loopback gRPC, "
+                       "which preprocesses each (crop, area resize) and PNG-encodes the episode's frames for the store. "
+                       "The end-to-end time also holds the time from the camera's write until ingest reads the frame, "
+                       "which no hop records: the stream's transport and, while the store's queue is full, ingest's "
+                       "back-pressure wait (up to 200 ms per frame before it drops the oldest queued one).\n"
+                       % (n, r["errors"], _ms(r["end_to_end_ms"]["p99"]), self._hops_line(r), r["frames_dropped"],
+                          r["ticks_missed"], n, n * 10 * 2.7648))
+        pol = [(n, r) for n, r in self.policy if not self.holds(r)]
+        if pol:
+            n, r = pol[0]
+            out.append("* **Policy alone.** At %d robots it answers %.0f decisions/s of the %d asked (p99 %s); its "
+                       "largest hops at p50: %s. The store commits one decision at a time (one writer, "
+                       "synchronous=FULL), so concurrent decisions queue there; group commit of decisions is not "
+                       "built.\n"
+                       % (n, r["decisions_per_s"], n * 10, _ms(r["end_to_end_ms"]["p99"]), self._hops_line(r)))
         return "".join(out)
 
     def sections(self, seconds):
@@ -155,6 +176,11 @@ class Rows:
         x1, y1 = pt(xmax, ymax)
         svg.append('<line x1="%g" y1="%g" x2="%g" y2="%g" stroke="black"/>' % (x0, y0, x1, y0))
         svg.append('<line x1="%g" y1="%g" x2="%g" y2="%g" stroke="black"/>' % (x0, y0, x0, y1))
+        step = float("%.1g" % (ymax / 4))
+        for k in range(1, 5):
+            tx, ty = pt(0, k * step)
+            if k * step < ymax:
+                svg.append('<text x="%g" y="%g" text-anchor="end">%g</text>' % (tx - 4, ty + 4, k * step))
         bx, by = pt(0, P99_BOUND_MS)
         svg.append('<line x1="%g" y1="%g" x2="%g" y2="%g" stroke="gray" stroke-dasharray="4"/>' % (bx, by, x1, by))
         svg.append('<text x="%g" y="%g" fill="gray">p99 bound %g ms</text>' % (bx + 4, by - 4, P99_BOUND_MS))

@@ -8,6 +8,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "common/util/elapsed.h"
 #include "httplib.h"
 
 namespace concepttree::vlm {
@@ -132,7 +133,7 @@ ChatOutcome ChatClient::Complete(const nlohmann::json& request) const {
   httplib::Error err = httplib::Error::Success;
   const auto t0 = std::chrono::steady_clock::now();
   const bool sent = cli.send(req, res, err);
-  out.latency_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  out.latency_ms = util::MillisecondsSince(t0);
   if (too_long) {
     out.status = absl::ResourceExhaustedError(
         absl::StrCat("the server's reply is longer than ", endpoint_.max_reply_bytes, " bytes"));

@@ -13,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/util/elapsed.h"
 
 namespace concepttree::services {
 namespace {
@@ -41,7 +42,7 @@ class LoggingInterceptor : public grpc::experimental::Interceptor {
     if (m->QueryInterceptionHookPoint(grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS)) {
       const grpc::Status st = m->GetSendStatus();
       const double ms =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count();
+          util::MillisecondsSince(start_);
       std::string fields = absl::StrFormat("\"method\":\"%s\",\"code\":%d,\"latency_ms\":%.3f", JsonEscape(method_),
                                            static_cast<int>(st.error_code()), ms);
       if (!st.ok()) absl::StrAppend(&fields, ",\"error\":\"", JsonEscape(st.error_message()), "\"");

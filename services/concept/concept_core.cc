@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/pipeline/encoder_record.h"
 #include "common/pipeline/frames.h"
+#include "common/util/elapsed.h"
 #include "common/util/status_macros.h"
 
 namespace concepttree::services {
@@ -35,9 +36,6 @@ absl::StatusOr<std::shared_ptr<const ConceptModel>> ConceptEngine::Build(const v
 absl::StatusOr<InferResult> ConceptEngine::Infer(const v1::Frame& frame, const std::string& task,
                                                  const std::string& version) {
   using Clock = std::chrono::steady_clock;
-  const auto ms = [](Clock::time_point a, Clock::time_point b) {
-    return std::chrono::duration<double, std::milli>(b - a).count();
-  };
   ASSIGN_OR_RETURN(auto model, Model(task, version));
   const auto t0 = Clock::now();
   ASSIGN_OR_RETURN(pipeline::PreparedFrame f, pipeline::PrepareFrame(frame));
@@ -46,9 +44,9 @@ absl::StatusOr<InferResult> ConceptEngine::Infer(const v1::Frame& frame, const s
   const auto t2 = Clock::now();
   ASSIGN_OR_RETURN(Eigen::VectorXd c, model->policy.Concepts(h.values));
   InferResult r;
-  r.timings.set_decode_ms(ms(t0, t1));
-  r.timings.set_encode_ms(ms(t1, t2));
-  r.timings.set_concept_layer_ms(ms(t2, Clock::now()));
+  r.timings.set_decode_ms(util::Milliseconds(t1 - t0));
+  r.timings.set_encode_ms(util::Milliseconds(t2 - t1));
+  r.timings.set_concept_layer_ms(util::MillisecondsSince(t2));
   r.concepts = ToConceptVector(c, model->policy);
   r.model_version = model->version;
   return r;

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/elapsed.h"
 #include "common/util/uuid.h"
 #include "services/common/timestamp.h"
 
@@ -61,7 +62,7 @@ bool CommandLedger::Finalize(CommandRecord* c, v1::CommandState state, const std
 absl::StatusOr<CommandLedger::Update> CommandLedger::Apply(CommandRecord* c, const v1::CommandUpdate& u) {
   if (c->final()) return Update::kIgnored;  // final states never change; late updates are ignored
   if (c->answered_ms == 0 && c->sent_at != std::chrono::steady_clock::time_point{})
-    c->answered_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c->sent_at).count();
+    c->answered_ms = util::MillisecondsSince(c->sent_at);
   switch (u.state()) {
     case v1::COMMAND_STATE_ACCEPTED:
       if (c->result.state() == v1::COMMAND_STATE_SENT) c->result.set_state(v1::COMMAND_STATE_ACCEPTED);

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/elapsed.h"
 #include "common/util/uuid.h"
 #include "services/common/log_fields.h"
 #include "services/common/timestamp.h"
@@ -263,7 +264,7 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   t = r->timings();
   t.set_ingest_ms(ingest_side.ingest_ms());
   t.set_frame_wait_ms(ingest_side.frame_wait_ms());
-  t.set_predict_ms(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - asked).count());
+  t.set_predict_ms(util::MillisecondsSince(asked));
   const v1::Decision* d = &r->decision();
   out->set_decision_id(d->decision_id());
   out->set_predicted_skill(d->skill());
@@ -338,8 +339,7 @@ v1::CommandResult EpisodeRunner::Execute(const std::string& skill, const std::st
   robot->command_id = c->result.command_id();
   const auto recording = std::chrono::steady_clock::now();
   const bool recorded = RecordAheadLocked(lock, c.get());
-  timings->set_command_record_ms(
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording).count());
+  timings->set_command_record_ms(util::MillisecondsSince(recording));
   if (!recorded) return c->result;
   c->result.set_state(v1::COMMAND_STATE_SENT);
   c->deadline = state_->Now() + std::chrono::milliseconds(e_->command_timeout_ms);

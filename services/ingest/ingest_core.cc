@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/image/image.h"
 #include "common/pipeline/frames.h"
+#include "common/util/elapsed.h"
 #include "common/util/identifier.h"
 #include "common/util/status_macros.h"
 #include "services/common/timestamp.h"
@@ -100,7 +101,7 @@ absl::Status IngestEngine::Accept(const v1::Frame& in, StreamCursor& cursor) {
   f.mutable_crop()->set_output_size(prepared->image.cols);
   *f.mutable_receive_time() = NowTimestamp();
   const auto now = std::chrono::steady_clock::now();
-  f.set_ingest_ms(std::chrono::duration<double, std::milli>(now - began).count());
+  f.set_ingest_ms(util::Milliseconds(now - began));
 
   std::unique_lock<std::mutex> lock(mu_);
   auto& st = State(f.robot_id(), camera);
@@ -153,7 +154,7 @@ void IngestEngine::Writer() {
     space_cv_.notify_all();
     auto stored = PersistAsPng(q.frame);
     const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - q.received).count();
+        util::MillisecondsSince(q.received);
     std::lock_guard<std::mutex> lock(mu_);
     auto& st = State(q.frame.robot_id(), q.frame.camera_id());
     if (stored.ok()) {

@@ -9,6 +9,7 @@
 #include "common/tree/counterfactual.h"
 #include "common/tree/diagnosis.h"
 #include "common/tree/export.h"
+#include "common/util/elapsed.h"
 #include "common/util/status_macros.h"
 #include "common/util/uuid.h"
 #include "services/common/timestamp.h"
@@ -105,12 +106,6 @@ absl::StatusOr<std::shared_ptr<const PolicyModel>> PolicyEngine::Build(const v1:
   return std::shared_ptr<const PolicyModel>(std::move(pm));
 }
 
-namespace {
-double MsSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-}
-}  // namespace
-
 absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req, v1::DecisionTimings* timings) {
   v1::DecisionTimings local;
   v1::DecisionTimings& t = timings != nullptr ? *timings : local;
@@ -130,7 +125,7 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
     const auto asked = std::chrono::steady_clock::now();
     ASSIGN_OR_RETURN(v1::InferResponse inferred, backend_.infer(req.frame(), req.task(), model->version));
     t = inferred.timings();
-    t.set_concept_ms(MsSince(asked));
+    t.set_concept_ms(util::MillisecondsSince(asked));
     cv = std::move(*inferred.mutable_concepts());
   }
   ASSIGN_OR_RETURN(Eigen::VectorXd c, AlignConcepts(cv, p, "concepts"));
@@ -146,7 +141,7 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
   }
   const auto tree_began = std::chrono::steady_clock::now();
   ASSIGN_OR_RETURN(pipeline::PolicyDecision pd, p.Decide(c, prev ? &*prev : nullptr));
-  t.set_tree_ms(MsSince(tree_began));
+  t.set_tree_ms(util::MillisecondsSince(tree_began));
 
   v1::Decision d;
   d.set_decision_id(util::NewUuid());
@@ -168,7 +163,7 @@ absl::StatusOr<v1::Decision> PolicyEngine::Predict(const v1::PredictRequest& req
     if (!backend_.put_decision) return absl::FailedPreconditionError("no store configured");
     const auto store_began = std::chrono::steady_clock::now();
     RETURN_IF_ERROR(backend_.put_decision(d));
-    t.set_store_ms(MsSince(store_began));
+    t.set_store_ms(util::MillisecondsSince(store_began));
   }
   // A dry run ("what would it do?") leaves the episode as it was: no stored decision, no
   // history step.

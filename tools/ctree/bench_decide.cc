@@ -13,6 +13,7 @@
 #include "common/sim/scene.h"
 #include "common/sim/state.h"
 #include "common/sim/task.h"
+#include "common/util/elapsed.h"
 #include "common/util/status_macros.h"
 #include "concepttree/v1/gateway.grpc.pb.h"
 #include "concepttree/v1/ingest.grpc.pb.h"
@@ -29,8 +30,6 @@ namespace concepttree::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
 // The decision frame before every step of the expert sequence (test split, seed 0), as the
 // camera sends it (`wire`) and as ingest hands it on (`prepared`: 256x256 raw RGB8).
@@ -124,7 +123,7 @@ void DriveRobot(const DecideBenchOptions& o, const std::string& robot_id, simctl
       ++tally.r.decisions;
       const auto sent = robot.SentAt(s.frame_sequence());
       const auto started = robot.TakeStart(s.command_id());
-      if (sent && started) tally.r.end_to_end_ms.push_back(Ms(*started - *sent));
+      if (sent && started) tally.r.end_to_end_ms.push_back(util::Milliseconds(*started - *sent));
       AddHops(s.timings(), tally.r);
     }
     if (rep.end_reason().find("step limit") == std::string::npos) {
@@ -192,7 +191,7 @@ absl::StatusOr<DecideBenchResult> RunWholePath(const DecideBenchOptions& o, cons
       drivers.emplace_back([&, i] { DriveRobot(o, absl::StrCat("bench-", i), *robots[i], until, tally); });
     for (auto& d : drivers) d.join();
   }
-  tally.r.wall_s = Ms(Clock::now() - began) / 1000.0;
+  tally.r.wall_s = util::Milliseconds(Clock::now() - began) / 1000.0;
   const auto [stored_after, dropped_after] = BenchStreamCounts(o.addresses);
   tally.r.frames_stored = stored_after - stored_before;
   tally.r.frames_dropped = dropped_after - dropped_before;
@@ -230,7 +229,7 @@ absl::StatusOr<DecideBenchResult> RunPolicyOnly(const DecideBenchOptions& o, con
         req.set_step(step);
         const auto asked = Clock::now();
         auto r = services::Call("policy.Predict", 10000, *policy, &v1::PolicyService::StubInterface::Predict, req);
-        const double ms = Ms(Clock::now() - asked);
+        const double ms = util::Milliseconds(Clock::now() - asked);
         if (!r.ok()) {
           tally.Error(absl::StrCat(id, ": ", r.status().message()));
           continue;
@@ -243,7 +242,7 @@ absl::StatusOr<DecideBenchResult> RunPolicyOnly(const DecideBenchOptions& o, con
       }
     });
   for (auto& t : robots) t.join();
-  tally.r.wall_s = Ms(Clock::now() - began) / 1000.0;
+  tally.r.wall_s = util::Milliseconds(Clock::now() - began) / 1000.0;
   return std::move(tally.r);
 }
 
