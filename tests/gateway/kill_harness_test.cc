@@ -120,7 +120,11 @@ TEST_F(KillHarness, EveryServiceKilledInTurnLosesNothingAndRunsNoSkillTwice) {
     for (const auto& r : rows) by_id[r.command_id()] = r;
     const auto decisions = Audit(o.episode_id);
     std::set<std::string> decision_ids;
-    for (const auto& d : decisions) decision_ids.insert(d.decision_id());
+    std::map<std::string, int64_t> frame_of;  // the stored decision's frame (linked when ingest stored it)
+    for (const auto& d : decisions) {
+      decision_ids.insert(d.decision_id());
+      frame_of[d.decision_id()] = d.frame_id();
+    }
     for (const v1::StepOutcome& s : o.report.steps()) {
       if (s.command_state() != v1::COMMAND_STATE_SUCCEEDED) continue;
       ++succeeded_steps;
@@ -128,14 +132,15 @@ TEST_F(KillHarness, EveryServiceKilledInTurnLosesNothingAndRunsNoSkillTwice) {
       ASSERT_TRUE(by_id.count(s.command_id())) << o.episode_id << " step " << s.step() << ": command row missing";
       EXPECT_EQ(by_id[s.command_id()].state(), v1::COMMAND_STATE_SUCCEEDED)
           << o.episode_id << " step " << s.step() << ": " << by_id[s.command_id()].reason();
-      if (s.frame_id() == 0) {  // decided on a frame ingest had not stored yet (ingest was down)
+      const int64_t frame = frame_of[s.decision_id()];
+      if (frame == 0) {  // its frame never reached the store (ingest was down)
         ++unstored_frames;
         continue;
       }
       v1::GetFrameRequest fr;
-      fr.set_frame_id(s.frame_id());
+      fr.set_frame_id(frame);
       EXPECT_TRUE(services::Call("GetFrame", 5000, *store_, &v1::StoreService::StubInterface::GetFrame, fr).ok())
-          << o.episode_id << " step " << s.step() << ": frame " << s.frame_id() << " missing";
+          << o.episode_id << " step " << s.step() << ": frame " << frame << " missing";
     }
   }
   episode_ids.insert("kill-final");
@@ -182,7 +187,8 @@ TEST_F(KillHarness, EveryServiceKilledInTurnLosesNothingAndRunsNoSkillTwice) {
   std::printf("kill harness: %d kills in %.0f s (", total, seconds);
   for (const auto& [v, n] : kills) std::printf("%s %d, ", v.c_str(), n);
   std::printf("); %zu episodes: %d acknowledged, %d refused or cut off; %d succeeded steps checked; %d commands "
-              "executed, 0 twice; %d unresolved rows; %d decisions on frames not stored yet; integrity_check %s",
+              "executed, 0 twice; %d unresolved rows; %d decisions whose frame never reached the store; "
+              "integrity_check %s",
               outcomes.size(), acknowledged, failed_episodes, succeeded_steps, executed_total, unresolved,
               unstored_frames, integrity.c_str());
 }
