@@ -213,9 +213,11 @@ absl::StatusOr<v1::Frame> EpisodeRunner::FetchFrame() {
     const auto stored_left =
         first_fresh ? std::chrono::milliseconds(o.stored_frame_wait_ms) - (now - *first_fresh)
                     : std::chrono::milliseconds(o.stored_frame_wait_ms);
-    q.set_wait_ms(std::max<int64_t>(
-        0, std::chrono::duration_cast<std::chrono::milliseconds>(std::min<GatewayClock::duration>(kFrameWaitSlice, deadline - now)).count()));
-    q.set_stored_wait_ms(std::max<int64_t>(0, std::chrono::duration_cast<std::chrono::milliseconds>(stored_left).count()));
+    const auto whole_ms = [](GatewayClock::duration d) {
+      return std::max<int64_t>(0, std::chrono::duration_cast<std::chrono::milliseconds>(d).count());
+    };
+    q.set_wait_ms(whole_ms(std::min<GatewayClock::duration>(kFrameWaitSlice, deadline - now)));
+    q.set_stored_wait_ms(whole_ms(stored_left));
     const auto asked = state_->Now();
     auto f = state_->peers.latest_frame(q);
     const bool answered_at_once = state_->Now() - asked < kFramePoll;
@@ -259,12 +261,9 @@ absl::Status EpisodeRunner::Decide(const v1::Frame& frame, const std::string& ex
   const auto asked = std::chrono::steady_clock::now();
   auto r = state_->peers.predict(p);
   if (!r.ok()) return absl::Status(r.status().code(), absl::StrCat("policy decision failed: ", r.status().message()));
-  v1::DecisionTimings& t = *out->mutable_timings();
-  const v1::DecisionTimings ingest_side = t;  // ingest_ms and frame_wait_ms, set by FetchFrame's caller
-  t = r->timings();
-  t.set_ingest_ms(ingest_side.ingest_ms());
-  t.set_frame_wait_ms(ingest_side.frame_wait_ms());
-  t.set_predict_ms(util::MillisecondsSince(asked));
+  // The policy's hops join ingest_ms and frame_wait_ms, which RunStep set from the frame.
+  out->mutable_timings()->MergeFrom(r->timings());
+  out->mutable_timings()->set_predict_ms(util::MillisecondsSince(asked));
   const v1::Decision* d = &r->decision();
   out->set_decision_id(d->decision_id());
   out->set_predicted_skill(d->skill());

@@ -55,9 +55,10 @@ GatewayPeers MakeGrpcGatewayPeers(std::shared_ptr<v1::StoreService::StubInterfac
     ASSIGN_OR_RETURN(auto r, Call("store.PutEpisodeReport", deadline_ms, *store, &Store::PutEpisodeReport, req));
     return r.report();
   };
-  // Ingest holds the call for at most q.wait_ms: the deadline is that plus a short margin.
+  // Ingest holds the call for at most q.wait_ms (the runner asks for a slice of at most 250 ms):
+  // the deadline is that plus a short margin.
   p.latest_frame = [ingest, deadline_ms](const v1::GetLatestFrameRequest& q) -> absl::StatusOr<v1::GetLatestFrameResponse> {
-    const int ms = static_cast<int>(std::min<int64_t>(q.wait_ms(), 10000)) + std::min(deadline_ms, 2000);
+    const int ms = static_cast<int>(q.wait_ms()) + std::min(deadline_ms, 2000);
     return Call("ingest.GetLatestFrame", ms, *ingest, &v1::IngestService::StubInterface::GetLatestFrame, q);
   };
   p.predict = [policy, deadline_ms](const v1::PredictRequest& q) -> absl::StatusOr<v1::PredictResponse> {
