@@ -16,7 +16,8 @@ scripts/setup.sh
 jobs=${CT_JOBS:-$(nproc)}
 if [[ ${CT_SANITIZE:-0} == 1 ]]; then
   build=${CT_BUILD_DIR:-build-asan}
-  extra=(-DCT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug)
+  # -O2 -g: the heavy tests (tree parity, concept training) would pass the timeout at -O0
+  extra=(-DCT_SANITIZE=ON -DCMAKE_BUILD_TYPE=${CT_BUILD_TYPE:-RelWithDebInfo})
 elif [[ ${CT_SANITIZE:-0} == thread ]]; then
   build=${CT_BUILD_DIR:-build-tsan}
   extra=(-DCT_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)
