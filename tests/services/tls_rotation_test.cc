@@ -1,8 +1,9 @@
 // Certificates changed without a restart, and revoked ones refused (issue 10's "CRL / rotation"):
 // a store_service whose certificate files are replaced on disk by another CA's serves the new
 // CA's clients and refuses the old CA's within --tls_refresh_s, with the same pid; a certificate
-// revoked with `make_certs.sh --revoke` fails its handshake at a service given the CRL, and a
-// client given the CRL refuses a revoked server.
+// revoked with `make_certs.sh --revoke` fails its handshake at a service given the CRL, also when
+// the service was already running (no restart), and a client given the CRL refuses a revoked
+// server.
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -79,12 +80,46 @@ TEST(TlsRotation, ReplacedCertificateFilesAreUsedWithoutARestart) {
   for (const auto& d : {old_ca, new_ca, live, data}) fs::remove_all(d);
 }
 
+// Runs make_certs.sh's revocation of `name` in `certs`.
+int Revoke(const std::string& certs, const std::string& name) {
+  const char* src = std::getenv("CT_SOURCE_DIR");
+  return std::system(absl::StrCat(src ? src : ".", "/scripts/make_certs.sh ", certs, " --revoke ", name, " > /dev/null").c_str());
+}
+
+TEST(TlsRevocation, ACertificateRevokedWhileTheServiceRunsIsRefusedWithoutARestart) {
+  const std::string certs = testing::MakeTestCertificates("store:service operator:operator viewer:viewer");
+  ASSERT_FALSE(certs.empty());
+  ASSERT_TRUE(fs::is_directory(certs + "/crl")) << "a new CA comes with its (empty) revocation list";
+  const std::string data = TempDir();
+  Store store(certs, data, 60);
+  ASSERT_FALSE(store.address.empty()) << "store_service did not start; see " << store.log;
+  ASSERT_EQ(HealthAs(store.address, certs, "viewer"), grpc::StatusCode::OK) << "the viewer before its revocation";
+
+  ASSERT_EQ(Revoke(certs, "viewer"), 0);
+  grpc::StatusCode now = grpc::StatusCode::OK;
+  for (int i = 0; i < 25 && now == grpc::StatusCode::OK; ++i) {  // bounded: 5 s; the lookup is per handshake
+    now = HealthAs(store.address, certs, "viewer");
+    if (now == grpc::StatusCode::OK) std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_EQ(now, grpc::StatusCode::UNAVAILABLE) << "the running store still serves the revoked viewer";
+  EXPECT_EQ(HealthAs(store.address, certs, "operator"), grpc::StatusCode::OK) << "the others are still served";
+
+  ASSERT_EQ(Revoke(certs, "operator"), 0);  // a second revocation, a second new list file
+  now = grpc::StatusCode::OK;
+  for (int i = 0; i < 25 && now == grpc::StatusCode::OK; ++i) {
+    now = HealthAs(store.address, certs, "operator");
+    if (now == grpc::StatusCode::OK) std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_EQ(now, grpc::StatusCode::UNAVAILABLE) << "the second revocation is not seen by the running store";
+  EXPECT_EQ(HealthAs(store.address, certs, "viewer"), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_TRUE(store.Alive()) << "a revocation must not need a restart";
+  for (const auto& d : {certs, data}) fs::remove_all(d);
+}
+
 TEST(TlsRevocation, ARevokedCertificateFailsItsHandshakeBothWays) {
   const std::string certs = testing::MakeTestCertificates("store:service operator:operator viewer:viewer");
   ASSERT_FALSE(certs.empty());
-  const char* src = std::getenv("CT_SOURCE_DIR");
-  const std::string revoke = absl::StrCat(src ? src : ".", "/scripts/make_certs.sh ", certs, " --revoke viewer > /dev/null");
-  ASSERT_EQ(std::system(revoke.c_str()), 0);
+  ASSERT_EQ(Revoke(certs, "viewer"), 0);
   ASSERT_TRUE(fs::is_directory(certs + "/crl"));
   const std::string data = TempDir();
   {
@@ -95,8 +130,7 @@ TEST(TlsRevocation, ARevokedCertificateFailsItsHandshakeBothWays) {
         << "the revoked viewer's handshake must fail";
   }
   // The server's own certificate revoked: a client holding the list refuses it.
-  const std::string again = absl::StrCat(src ? src : ".", "/scripts/make_certs.sh ", certs, " --revoke store > /dev/null");
-  ASSERT_EQ(std::system(again.c_str()), 0);
+  ASSERT_EQ(Revoke(certs, "store"), 0);
   const std::string server_dir = TempDir();  // the server without the list, so only the client checks
   for (const char* f : {"ca.pem", "store.pem", "store.key"}) fs::copy_file(certs + "/" + f, server_dir + "/" + f);
   const std::string data2 = TempDir();  // a log of its own: the address is read from it
