@@ -119,7 +119,7 @@ absl::Status UpsertCommandRow(Database& db, const v1::CommandResult& in) {
 absl::StatusOr<v1::CommandResult> Store::PutCommand(const v1::CommandResult& in) {
   RETURN_IF_ERROR(ValidateCommand(in));
   absl::MutexLock lock(&mu_);
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   if (!in.decision_id().empty()) RETURN_IF_ERROR(RequireDecision(in.decision_id(), "command.decision_id"));
   ASSIGN_OR_RETURN(std::optional<v1::CommandResult> unchanged, CheckStoredCommand(*db_, in));
@@ -168,7 +168,7 @@ absl::StatusOr<v1::EpisodeReport> Store::PutEpisodeReport(const v1::EpisodeRepor
     return absl::InvalidArgumentError(absl::StrCat("report of episode ", Q(report.episode_id()), ": completion rate ",
                                                    report.completion_rate(), " is outside [0, 1]"));
   absl::MutexLock lock(&mu_);
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   ASSIGN_OR_RETURN(bool exists, Exists(*db_, "SELECT 1 FROM episodes WHERE episode_id = ?", report.episode_id()));
   if (!exists)

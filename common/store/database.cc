@@ -216,11 +216,10 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const DatabaseOptions& 
           absl::StrCat("cannot switch '", path, "' to WAL journal mode (got '", got,
                        "'); is it on a network file system?"));
   }
-  if (absl::Status s = db->Execute(options.synchronous == DatabaseOptions::Synchronous::kFull
-                                       ? "PRAGMA synchronous = FULL"
-                                       : "PRAGMA synchronous = NORMAL");
-      !s.ok())
-    return s;
+  db->synchronous_now_ = options.synchronous == DatabaseOptions::Synchronous::kFull
+                            ? DatabaseOptions::Synchronous::kNormal
+                            : DatabaseOptions::Synchronous::kFull;  // so that SetSynchronous runs the PRAGMA
+  if (absl::Status s = db->SetSynchronous(options.synchronous); !s.ok()) return s;
   if (options.max_bytes < 0)
     return absl::InvalidArgumentError(absl::StrCat("max_bytes must be >= 0 (0 = no cap), got ", options.max_bytes));
   if (options.max_bytes > 0) {
@@ -232,6 +231,14 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const DatabaseOptions& 
     if (absl::Status s = db->Execute(absl::StrCat("PRAGMA max_page_count = ", pages)); !s.ok()) return s;
   }
   return db;
+}
+
+absl::Status Database::SetSynchronous(DatabaseOptions::Synchronous level) {
+  if (level == synchronous_now_) return absl::OkStatus();
+  absl::Status s = Execute(level == DatabaseOptions::Synchronous::kFull ? "PRAGMA synchronous = FULL"
+                                                                         : "PRAGMA synchronous = NORMAL");
+  if (s.ok()) synchronous_now_ = level;
+  return s;
 }
 
 absl::Status Database::CheckIntegrity() {
@@ -324,8 +331,15 @@ absl::Status Transaction::Begin() {
   if (open_) return absl::FailedPreconditionError("transaction already begun");
   if (db_->InTransaction())
     return absl::FailedPreconditionError("a transaction is already open on this connection; transactions do not nest");
+  if (durability_ == Durability::kPowerLoss) {
+    // Set outside the transaction; it applies to this transaction's COMMIT.
+    if (absl::Status s = db_->SetSynchronous(DatabaseOptions::Synchronous::kFull); !s.ok()) return s;
+  }
   absl::Status s = db_->Execute("BEGIN IMMEDIATE");
-  if (!s.ok()) return s;
+  if (!s.ok()) {
+    RestoreSynchronous();
+    return s;
+  }
   open_ = true;
   return absl::OkStatus();
 }
@@ -338,6 +352,8 @@ absl::Status Transaction::Commit() {
     return s;
   }
   open_ = false;
+  if (db_->synchronous_now_ == DatabaseOptions::Synchronous::kFull) ++db_->full_sync_commits_;
+  RestoreSynchronous();
   return absl::OkStatus();
 }
 
@@ -346,6 +362,12 @@ void Transaction::Rollback() {
   open_ = false;
   // Harmless if SQLite already rolled back on its own (e.g. after SQLITE_FULL).
   if (db_->InTransaction()) (void)db_->Execute("ROLLBACK");
+  RestoreSynchronous();
+}
+
+void Transaction::RestoreSynchronous() {
+  // A failure leaves the connection at FULL: slower commits, never less durable ones.
+  if (durability_ == Durability::kPowerLoss) (void)db_->SetSynchronous(db_->options().synchronous);
 }
 
 }  // namespace concepttree::store

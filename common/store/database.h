@@ -158,13 +158,22 @@ class Database {
   const DatabaseOptions& options() const { return options_; }
   // Number of statements in the cache (tests).
   size_t CachedStatementCount() const { return cache_.size(); }
+  // Commits made at synchronous = FULL: those of Durability::kPowerLoss transactions, and every
+  // commit when the database's level is FULL (tests, the store's health).
+  int64_t full_sync_commits() const { return full_sync_commits_; }
 
  private:
   friend class Statement;
   explicit Database(DatabaseOptions options) : options_(std::move(options)) {}
   void ReturnToCache(const std::string& sql);
 
+  friend class Transaction;
+  // PRAGMA synchronous for the commits that follow; a no-op at the level already set.
+  absl::Status SetSynchronous(DatabaseOptions::Synchronous level);
+
   DatabaseOptions options_;
+  DatabaseOptions::Synchronous synchronous_now_ = DatabaseOptions::Synchronous::kNormal;
+  int64_t full_sync_commits_ = 0;
   sqlite3* db_ = nullptr;
   struct CacheEntry {
     sqlite3_stmt* stmt = nullptr;
@@ -176,9 +185,17 @@ class Database {
 // BEGIN IMMEDIATE ... COMMIT, rolled back on destruction unless committed. IMMEDIATE takes
 // the write lock up front, so two writers never deadlock upgrading a read lock.
 // Transactions do not nest: Begin fails with FAILED_PRECONDITION inside another one.
+// How a transaction's COMMIT reaches the disk.
+enum class Durability {
+  kDatabaseDefault,  // the database's synchronous level (NORMAL unless the options say FULL)
+  kPowerLoss,        // synchronous = FULL for this commit: on disk when Commit returns, whatever
+                     // the database's level (commands, decisions, overrides: docs/STORE.md)
+};
+
 class Transaction {
  public:
-  explicit Transaction(Database* db) : db_(db) {}
+  explicit Transaction(Database* db, Durability durability = Durability::kDatabaseDefault)
+      : db_(db), durability_(durability) {}
   ~Transaction();
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
@@ -190,7 +207,11 @@ class Transaction {
   bool is_open() const { return open_; }
 
  private:
+  // Back to the database's own level after a kPowerLoss transaction.
+  void RestoreSynchronous();
+
   Database* db_;
+  Durability durability_;
   bool open_ = false;
 };
 

@@ -242,7 +242,7 @@ absl::StatusOr<v1::Decision> Store::PutDecision(const v1::Decision& in) {
   if (!d.has_time()) SetTime(NowNs(), d.mutable_time());
   d.set_intervened(false);
 
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   RETURN_IF_ERROR(CheckDecisionRefs(*db_, d));
   RETURN_IF_ERROR(InsertDecisionRow(*db_, d));
@@ -269,7 +269,7 @@ absl::StatusOr<v1::Intervention> Store::PutIntervention(const v1::Intervention& 
   for (v1::ConceptEdit& e : *iv.mutable_edits())
     if (e.copy() == v1::CONCEPT_COPY_UNSPECIFIED) e.set_copy(v1::CONCEPT_COPY_CURRENT);
 
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   RETURN_IF_ERROR(RequireDecision(iv.decision_id(), "intervention.decision_id"));
   {
@@ -319,7 +319,7 @@ absl::StatusOr<v1::Counterfactual> Store::PutCounterfactual(const v1::Counterfac
   if (!cf.has_time()) SetTime(NowNs(), cf.mutable_time());
   for (v1::ConceptEdit& e : *cf.mutable_edits())
     if (e.copy() == v1::CONCEPT_COPY_UNSPECIFIED) e.set_copy(v1::CONCEPT_COPY_CURRENT);
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   RETURN_IF_ERROR(RequireDecision(cf.decision_id(), "counterfactual.decision_id"));
   ASSIGN_OR_RETURN(bool dup, Exists(*db_, "SELECT 1 FROM counterfactuals WHERE counterfactual_id = ?",
@@ -363,7 +363,7 @@ absl::StatusOr<v1::Override> Store::PutOverride(const v1::Override& in) {
   v1::Override ov = in;
   if (ov.override_id().empty()) ov.set_override_id(NewUuid());
   if (!ov.has_time()) SetTime(NowNs(), ov.mutable_time());
-  Transaction txn(db_.get());
+  Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());
   RETURN_IF_ERROR(RequireDecision(ov.decision_id(), "override.decision_id"));
   {

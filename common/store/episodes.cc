@@ -252,8 +252,7 @@ absl::StatusOr<int64_t> Store::InsertFrame(const v1::Frame& f, NewFileSet* new_f
   if (!in_db) {
     const std::string path = FrameFilePath(frames_dir_, sha, f.encoding());
     ASSIGN_OR_RETURN(bool created,
-                     WriteFrameFile(path, f.image(),
-                                    options_.database.synchronous == DatabaseOptions::Synchronous::kFull));
+                     WriteFrameFile(path, f.image()));
     if (created) new_files->Add(path);
   }
   ASSIGN_OR_RETURN(Statement q,

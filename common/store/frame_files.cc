@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/status_macros.h"
 
 namespace concepttree::store {
 namespace {
@@ -18,6 +19,17 @@ absl::Status ErrnoStatus(const std::string& what, const std::string& path, int e
   if (err == ENOSPC || err == EDQUOT) return absl::ResourceExhaustedError(msg);
   if (err == EACCES || err == EPERM || err == EROFS) return absl::FailedPreconditionError(msg);
   return absl::UnavailableError(msg);
+}
+
+// fsync of a directory, so the names renamed or created in it survive a power loss.
+absl::Status SyncDirectory(const std::string& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open frame directory", dir, errno);
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) return ErrnoStatus("cannot sync frame directory", dir, err);
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -37,13 +49,13 @@ std::string FrameFilePath(const std::string& frames_dir, const std::string& sha,
   return absl::StrCat(frames_dir, "/", sha.substr(0, 2), "/", sha, ".", FrameFileExtension(encoding));
 }
 
-absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view bytes, bool sync) {
+absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view bytes) {
   std::error_code ec;
   const auto existing = std::filesystem::file_size(path, ec);
   if (!ec && existing == bytes.size()) return false;
 
   const std::filesystem::path parent = std::filesystem::path(path).parent_path();
-  std::filesystem::create_directories(parent, ec);
+  const bool new_directory = std::filesystem::create_directories(parent, ec);
   if (ec) return ErrnoStatus("cannot create frame directory", parent.string(), ec.value());
 
   static std::atomic<uint64_t> counter{0};
@@ -62,7 +74,7 @@ absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view by
     }
     done += static_cast<size_t>(n);
   }
-  if (sync && ::fsync(fd) != 0) {
+  if (::fsync(fd) != 0) {
     const int err = errno;
     ::close(fd);
     ::unlink(tmp.c_str());
@@ -78,6 +90,8 @@ absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view by
     ::unlink(tmp.c_str());
     return ErrnoStatus("cannot rename frame file into place", path, err);
   }
+  RETURN_IF_ERROR(SyncDirectory(parent.string()));
+  if (new_directory) RETURN_IF_ERROR(SyncDirectory(parent.parent_path().string()));
   return true;
 }
 

@@ -7,7 +7,7 @@
 // NewFileSet removes the files written by a transaction that did not commit.
 //
 //   NewFileSet created;
-//   ASSIGN_OR_RETURN(bool fresh, WriteFrameFile(path, bytes, /*sync=*/false));
+//   ASSIGN_OR_RETURN(bool fresh, WriteFrameFile(path, bytes));
 //   if (fresh) created.Add(path);
 //   ... insert rows, commit ...
 //   created.Keep();          // otherwise its destructor deletes them
@@ -29,8 +29,10 @@ std::string FrameFileExtension(v1::ImageEncoding encoding);
 std::string FrameFilePath(const std::string& frames_dir, const std::string& sha256_hex, v1::ImageEncoding encoding);
 
 // Writes `bytes` to `path` unless a file of that size is already there. Returns whether a
-// new file was created. `sync` fsyncs the file before renaming it into place.
-absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view bytes, bool sync);
+// new file was created. The file is fsync'ed before it is renamed into place and its directory
+// (and the directory above, when the first was new) after, so a frame row committed after this
+// never names a file a power loss took away.
+absl::StatusOr<bool> WriteFrameFile(const std::string& path, std::string_view bytes);
 
 class NewFileSet {
  public:

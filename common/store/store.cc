@@ -54,6 +54,11 @@ absl::Status Store::Backup(const std::string& path) {
   return db_->BackupTo(path);
 }
 
+int64_t Store::FullSyncCommits() {
+  absl::MutexLock lock(&mu_);
+  return db_->full_sync_commits();
+}
+
 // ---------------------------------------------------------------------------------------
 // Clock and ids
 

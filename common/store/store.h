@@ -93,6 +93,10 @@ class Store {
   // Directory of the content-addressed frame files ("" when images are BLOBs).
   const std::string& frames_dir() const { return frames_dir_; }
 
+  // Commits made at synchronous = FULL so far: every command, decision, intervention,
+  // counterfactual, override and episode report, and every write under --sync_full (tests).
+  int64_t FullSyncCommits();
+
   // --- Tasks (store.cc): created implicitly by the first concept set / library / episode /
   // model.
   absl::StatusOr<std::vector<std::string>> ListTasks();

@@ -13,7 +13,9 @@
 
 ABSL_FLAG(std::string, db, "", "SQLite database file (default: the config's database_path, else ./store.db); "
                                "frame images go to <db>.frames/");
-ABSL_FLAG(bool, sync_full, false, "PRAGMA synchronous = FULL and fsync'ed frame files (survives power loss)");
+ABSL_FLAG(bool, sync_full, false,
+          "PRAGMA synchronous = FULL for every write (commands, decisions, overrides and frame files are always "
+          "durable against power loss; this adds frame rows, labels, episodes, models)");
 ABSL_FLAG(int, busy_timeout_ms, 5000, "how long a write waits for another process's lock");
 ABSL_FLAG(int64_t, max_db_mb, 0,
           "cap on the database file in MiB: a write beyond it fails with RESOURCE_EXHAUSTED, as on a full "

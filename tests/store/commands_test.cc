@@ -12,6 +12,33 @@ using ::google::protobuf::util::MessageDifferencer;
 using ::testing::HasSubstr;
 using testing::StoreTest;
 
+TEST_P(StoreTest, TheRecordsOfWhatTheArmDidAreCommittedAtFullTheRestAtTheDatabaseLevel) {
+  AddModel("m1");
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-live")));
+  const int64_t start = store_->FullSyncCommits();
+  ASSERT_OK(store_->CreateEpisode(MakeEpisode("ep-2")));
+  EXPECT_EQ(store_->FullSyncCommits(), start) << "an episode row is at the database's level (NORMAL)";
+  ASSERT_OK(store_->PutDecision(MakeDecision("d-1", 1700000500, "open(fridge)")));
+  EXPECT_EQ(store_->FullSyncCommits(), start + 1) << "a decision commits at FULL";
+  v1::CommandResult c;
+  c.set_command_id("c-1");
+  c.set_decision_id("d-1");
+  c.set_episode_id("ep-live");
+  c.set_robot_id("panda-1");
+  c.set_sequence(1);
+  c.set_skill("open(fridge)");
+  c.set_state(v1::COMMAND_STATE_PENDING);
+  ASSERT_OK(store_->PutCommand(c));
+  EXPECT_EQ(store_->FullSyncCommits(), start + 2) << "a command commits at FULL";
+  v1::Override ov;
+  ov.set_decision_id("d-1");
+  ov.set_skill("close(fridge)");
+  ov.set_reason("door already open");
+  ov.set_operator_id("bob");
+  ASSERT_OK(store_->PutOverride(ov));
+  EXPECT_EQ(store_->FullSyncCommits(), start + 3) << "an override commits at FULL";
+}
+
 TEST_P(StoreTest, CommandsAreStoredWithTheirDecisionAndNeverChangeOnceEnded) {
   AddModel("m1");
   ASSERT_OK(store_->PutDecision(MakeDecision("d-1", 1700000500, "open(fridge)")));

@@ -167,5 +167,58 @@ TEST(Database, FileDatabaseUsesWalAndReportsBadPaths) {
   EXPECT_THAT(junk.status().message(), HasSubstr("not a usable SQLite database"));
 }
 
+// PRAGMA synchronous as the connection has it now: 1 NORMAL, 2 FULL.
+int SynchronousLevel(Database& db) {
+  auto q = db.Prepare("PRAGMA synchronous");
+  EXPECT_TRUE(q.ok()) << q.status();
+  if (!q.ok() || !*q->Step()) return -1;
+  return q->ColumnInt(0);
+}
+
+TEST(Database, APowerLossTransactionCommitsAtFullWhateverTheDatabaseLevel) {
+  testing::TempDir dir;
+  DatabaseOptions opt;
+  opt.path = dir.file("a.db");  // synchronous NORMAL, the default
+  auto opened = Database::Open(opt);
+  ASSERT_TRUE(opened.ok()) << opened.status();
+  Database& db = **opened;
+  ASSERT_TRUE(db.Execute("CREATE TABLE t (x INTEGER)").ok());
+  EXPECT_EQ(SynchronousLevel(db), 1);
+  {
+    Transaction txn(&db, Durability::kPowerLoss);
+    ASSERT_TRUE(txn.Begin().ok());
+    EXPECT_EQ(SynchronousLevel(db), 2) << "the durable transaction's commit is at FULL";
+    ASSERT_TRUE(db.Execute("INSERT INTO t VALUES (1)").ok());
+    ASSERT_TRUE(txn.Commit().ok());
+  }
+  EXPECT_EQ(SynchronousLevel(db), 1) << "back to the database's level after the commit";
+  EXPECT_EQ(db.full_sync_commits(), 1);
+  {
+    Transaction txn(&db);
+    ASSERT_TRUE(txn.Begin().ok());
+    EXPECT_EQ(SynchronousLevel(db), 1);
+    ASSERT_TRUE(db.Execute("INSERT INTO t VALUES (2)").ok());
+    ASSERT_TRUE(txn.Commit().ok());
+  }
+  {
+    Transaction txn(&db, Durability::kPowerLoss);
+    ASSERT_TRUE(txn.Begin().ok());
+    ASSERT_TRUE(db.Execute("INSERT INTO t VALUES (3)").ok());
+  }  // rolled back
+  EXPECT_EQ(SynchronousLevel(db), 1) << "back to the database's level after a rollback";
+  EXPECT_EQ(db.full_sync_commits(), 1) << "neither a NORMAL commit nor a rollback counts";
+
+  opt.path = dir.file("b.db");
+  opt.synchronous = DatabaseOptions::Synchronous::kFull;
+  auto full = Database::Open(opt);
+  ASSERT_TRUE(full.ok()) << full.status();
+  ASSERT_TRUE((*full)->Execute("CREATE TABLE t (x INTEGER)").ok());
+  Transaction txn(full->get());
+  ASSERT_TRUE(txn.Begin().ok());
+  ASSERT_TRUE(txn.Commit().ok());
+  EXPECT_EQ(SynchronousLevel(**full), 2);
+  EXPECT_EQ((*full)->full_sync_commits(), 1) << "a FULL database counts every commit";
+}
+
 }  // namespace
 }  // namespace concepttree::store
