@@ -8,6 +8,8 @@
 // whole tree), and prints the ratio to sklearn's fit time from the same data folder.
 #include <benchmark/benchmark.h>
 
+#include <bit>
+
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -75,6 +77,19 @@ void BM_TreePredictAll(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_TreePredictAll)->Unit(benchmark::kMillisecond);
+
+// The floor under a batch predict on this input: one pass over the rows (100000 x 40 doubles,
+// 32 MB, more than the caches hold), summing them and nothing else. Every row's seven looked-up
+// values lie in its five cache lines, so a traversal reads about as much memory as this.
+void BM_TreeReadRows(benchmark::State& state) {
+  const auto& d = Data();
+  for (auto _ : state) {
+    uint64_t acc = 0;  // integer adds of the bits: no floating-point dependency chain, vectorised
+    for (double v : d.values) acc += std::bit_cast<uint64_t>(v);
+    benchmark::DoNotOptimize(acc);
+  }
+}
+BENCHMARK(BM_TreeReadRows)->Unit(benchmark::kMillisecond);
 
 void BM_TreePredictOne(benchmark::State& state) {
   const auto& d = Data();

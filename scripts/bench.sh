@@ -108,6 +108,21 @@ big = [b for n, b in concept.items() if n.startswith("BM_ConceptLayerTrain/1750/
 classic = ms(perc["BM_ClassicEncoder"])
 cv = ms(onnx["BM_OnnxForward"]); th = torch["median_ms"]
 def status(ok): return "met" if ok else "**missed**"
+if "BM_TreeReadRows" in tree:
+    read_ns = ms(tree["BM_TreeReadRows"]) * 1e6 / rows
+    predict_note = (
+        "* **Tree predict, batch.** The rows do not fit in the caches (%d x %d doubles, %.0f MB), and reading them\n"
+        "  once, summing every value and nothing else (`BM_TreeReadRows`), takes %.1f ns per row in this run; each row's\n"
+        "  looked-up values lie in its five cache lines, so the predict (%.1f ns, %.2f× that read) is at the memory\n"
+        "  floor. 10× scikit-learn is %.1f ns per row, %.1f× below the time it takes to read the rows on this machine,\n"
+        "  so no traversal meets it on this input (a batched, branch-free one is not built: it would save\n"
+        "  instructions, not memory traffic).\n" % (rows, sk["features"], rows * sk["features"] * 8 / 1e6, read_ns,
+                                                  pred_all * 1e6 / rows, pred_all * 1e6 / rows / read_ns,
+                                                  sk_pred * 1e6 / rows / 10, read_ns / (sk_pred * 1e6 / rows / 10)))
+else:
+    predict_note = (
+        "* **Tree predict, batch.** Rows are predicted one call at a time over the flat node array (a data-dependent\n"
+        "  branch per level); a batched, branch-free traversal is not built.\n")
 cpu = "unknown"
 try:
     cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")][0]
@@ -158,8 +173,7 @@ with open(out, "w") as f:
             "  2,000 distinct float32 values over 100,000 rows (every value 50 times: previous window x current window),\n"
             "  so every sort has ties. A faster identical fit needs a faster implementation of the same introsort, or\n"
             "  both cores across sibling nodes; neither is built.\n"
-            "* **Tree predict, batch.** Rows are predicted one call at a time over the flat node array (a data-dependent\n"
-            "  branch per level); a batched, branch-free traversal is not built.\n"
+            + predict_note +
             "* **ResNet-18 in OpenCV dnn.** OpenCV 4.6's CPU convolutions against PyTorch 1.13's on one\n"
             "  thread; the pretrained path's encode cost is dominated by it.\n")
     f.write(services.notes)
