@@ -10,6 +10,7 @@ add_library(ct_store
   concept_sets.cc
   database.cc
   decisions.cc
+  durable_writes.cc
   episode_import.cc
   episodes.cc
   frame_files.cc

@@ -118,14 +118,14 @@ absl::Status UpsertCommandRow(Database& db, const v1::CommandResult& in) {
 
 absl::StatusOr<v1::CommandResult> Store::PutCommand(const v1::CommandResult& in) {
   RETURN_IF_ERROR(ValidateCommand(in));
-  absl::MutexLock lock(&mu_);
-  Transaction txn(db_.get(), Durability::kPowerLoss);
-  RETURN_IF_ERROR(txn.Begin());
-  if (!in.decision_id().empty()) RETURN_IF_ERROR(RequireDecision(in.decision_id(), "command.decision_id"));
-  ASSIGN_OR_RETURN(std::optional<v1::CommandResult> unchanged, CheckStoredCommand(*db_, in));
+  std::optional<v1::CommandResult> unchanged;
+  RETURN_IF_ERROR(WriteDurably([&]() -> absl::Status {
+    if (!in.decision_id().empty()) RETURN_IF_ERROR(RequireDecision(in.decision_id(), "command.decision_id"));
+    ASSIGN_OR_RETURN(unchanged, CheckStoredCommand(*db_, in));
+    if (unchanged) return absl::OkStatus();
+    return UpsertCommandRow(*db_, in);
+  }));
   if (unchanged) return *std::move(unchanged);
-  RETURN_IF_ERROR(UpsertCommandRow(*db_, in));
-  RETURN_IF_ERROR(txn.Commit());
   return in;
 }
 

@@ -6,6 +6,7 @@
 #include "common/store/store.h"
 #include "common/store/store_internal.h"
 #include "common/util/status_macros.h"
+#include "common/util/uuid.h"
 
 namespace concepttree::store {
 
@@ -236,18 +237,15 @@ absl::Status Store::RequireDecision(const std::string& id, const char* field) {
 
 absl::StatusOr<v1::Decision> Store::PutDecision(const v1::Decision& in) {
   RETURN_IF_ERROR(ValidateDecision(in));
-  absl::MutexLock lock(&mu_);
   v1::Decision d = in;
-  if (d.decision_id().empty()) d.set_decision_id(NewUuid());
+  if (d.decision_id().empty()) d.set_decision_id(util::NewUuid());
   if (!d.has_time()) SetTime(NowNs(), d.mutable_time());
   d.set_intervened(false);
-
-  Transaction txn(db_.get(), Durability::kPowerLoss);
-  RETURN_IF_ERROR(txn.Begin());
-  RETURN_IF_ERROR(CheckDecisionRefs(*db_, d));
-  RETURN_IF_ERROR(InsertDecisionRow(*db_, d));
-  RETURN_IF_ERROR(InsertDecisionChildRows(*db_, d));
-  RETURN_IF_ERROR(txn.Commit());
+  RETURN_IF_ERROR(WriteDurably([&]() -> absl::Status {
+    RETURN_IF_ERROR(CheckDecisionRefs(*db_, d));
+    RETURN_IF_ERROR(InsertDecisionRow(*db_, d));
+    return InsertDecisionChildRows(*db_, d);
+  }));
   return d;
 }
 
@@ -264,7 +262,7 @@ absl::StatusOr<v1::Intervention> Store::PutIntervention(const v1::Intervention& 
   RETURN_IF_ERROR(ValidateIntervention(in));
   absl::MutexLock lock(&mu_);
   v1::Intervention iv = in;
-  if (iv.intervention_id().empty()) iv.set_intervention_id(NewUuid());
+  if (iv.intervention_id().empty()) iv.set_intervention_id(util::NewUuid());
   if (!iv.has_time()) SetTime(NowNs(), iv.mutable_time());
   for (v1::ConceptEdit& e : *iv.mutable_edits())
     if (e.copy() == v1::CONCEPT_COPY_UNSPECIFIED) e.set_copy(v1::CONCEPT_COPY_CURRENT);
@@ -315,7 +313,7 @@ absl::StatusOr<v1::Counterfactual> Store::PutCounterfactual(const v1::Counterfac
   RETURN_IF_ERROR(ValidateCounterfactual(in));
   absl::MutexLock lock(&mu_);
   v1::Counterfactual cf = in;
-  if (cf.counterfactual_id().empty()) cf.set_counterfactual_id(NewUuid());
+  if (cf.counterfactual_id().empty()) cf.set_counterfactual_id(util::NewUuid());
   if (!cf.has_time()) SetTime(NowNs(), cf.mutable_time());
   for (v1::ConceptEdit& e : *cf.mutable_edits())
     if (e.copy() == v1::CONCEPT_COPY_UNSPECIFIED) e.set_copy(v1::CONCEPT_COPY_CURRENT);
@@ -361,7 +359,7 @@ absl::StatusOr<v1::Override> Store::PutOverride(const v1::Override& in) {
   if (in.skill().empty()) return absl::InvalidArgumentError("override.skill is empty");
   absl::MutexLock lock(&mu_);
   v1::Override ov = in;
-  if (ov.override_id().empty()) ov.set_override_id(NewUuid());
+  if (ov.override_id().empty()) ov.set_override_id(util::NewUuid());
   if (!ov.has_time()) SetTime(NowNs(), ov.mutable_time());
   Transaction txn(db_.get(), Durability::kPowerLoss);
   RETURN_IF_ERROR(txn.Begin());

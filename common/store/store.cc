@@ -42,9 +42,6 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(StoreOptions options) {
       return absl::FailedPreconditionError(
           absl::StrCat("cannot create the frame directory ", Q(s->frames_dir_), ": ", ec.message()));
   }
-  std::random_device rd;
-  std::seed_seq seq{rd(), rd(), rd(), rd(), rd(), rd(), rd(), rd()};
-  s->uuid_rng_.seed(seq);
   return s;
 }
 
@@ -65,10 +62,6 @@ int64_t Store::FullSyncCommits() {
 absl::Time Store::Now() const { return options_.clock ? options_.clock() : absl::Now(); }
 int64_t Store::NowNs() const { return absl::ToUnixNanos(Now()); }
 
-std::string Store::NewUuid() {
-  const uint64_t hi = uuid_rng_();
-  return util::FormatUuidV4(hi, uuid_rng_());
-}
 
 // ---------------------------------------------------------------------------------------
 // Tasks

@@ -41,12 +41,12 @@
 #include <functional>
 #include <memory>
 #include <optional>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/functional/function_ref.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "common/store/database.h"
@@ -228,10 +228,9 @@ class Store {
 
  private:
   explicit Store(StoreOptions options);
-  // Clock and ids (store.cc).
+  // Clock (store.cc). Ids come from util::NewUuid (the kernel's CSPRNG).
   absl::Time Now() const;
   int64_t NowNs() const;
-  std::string NewUuid();
 
   // Helpers that run inside an open transaction (mu_ held), by aggregate.
   // Tasks (store.cc).
@@ -263,11 +262,22 @@ class Store {
   absl::StatusOr<v1::Decision> ReadDecision(const std::string& decision_id);
   absl::Status RequireDecision(const std::string& decision_id, const char* field);
 
+  // Group commit (durable_writes.cc): runs `write` with mu_ held, inside a savepoint of one
+  // transaction shared with the durable writes queued meanwhile, committed once at
+  // synchronous = FULL. Returns after that commit with `write`'s own status (a failed write is
+  // rolled back to its savepoint, the others in the batch stay), or the commit's failure.
+  // Concurrent decisions and commands share one fsync instead of queueing for one each.
+  absl::Status WriteDurably(absl::FunctionRef<absl::Status()> write);
+  struct QueuedWrite;
+  void CommitBatch(const std::vector<QueuedWrite*>& batch);
+
   StoreOptions options_;
   std::string frames_dir_;
+  absl::Mutex queue_mu_;
+  std::vector<QueuedWrite*> queue_;  // guarded by queue_mu_
+  bool committing_ = false;           // guarded by queue_mu_: a batch is being written
   absl::Mutex mu_;
   std::unique_ptr<Database> db_;
-  std::mt19937_64 uuid_rng_;
 };
 
 // Validation used by Store and available to callers that want to fail early (the ingest

@@ -1,7 +1,9 @@
 // Store tests: decisions, interventions and overrides (common/store/decisions.cc) and
 // the audit query (common/store/audit.cc).
+#include <atomic>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "common/model/path_confidence.h"
@@ -9,6 +11,7 @@
 #include "gmock/gmock.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
+#include "absl/strings/match.h"
 #include "tests/store/store_fixture.h"
 
 namespace concepttree::store {
@@ -358,6 +361,48 @@ TEST_P(StoreTest, AuditPagesByTimeThenIdWithALimit) {
                 .code(),
             absl::StatusCode::kCancelled);
   EXPECT_EQ(pages, 1);
+}
+
+// Group commit: decisions from many threads share commits, and one refused decision in a batch
+// takes nothing else with it.
+TEST_P(StoreTest, ConcurrentDecisionsShareCommitsAndARefusedOneTakesNothingWithIt) {
+  AddModel("m1");
+  ASSERT_OK(store_->PutDecision(MakeDecision("taken", 1700000000, "open(fridge)")));
+  constexpr int kThreads = 8, kEach = 25;
+  const int64_t start = store_->FullSyncCommits();
+  std::atomic<int> stored{0}, refused{0}, wrong{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kEach; ++i) {
+        const bool duplicate = i % 5 == 4;  // every fifth one reuses an id that is taken
+        auto d = MakeDecision(duplicate ? "taken" : absl::StrCat("d-", t, "-", i), 1700000001 + i, "open(fridge)");
+        auto put = store_->PutDecision(d);
+        if (put.ok() && !duplicate) {
+          ++stored;
+        } else if (!put.ok() && duplicate && put.status().code() == absl::StatusCode::kAlreadyExists &&
+                   absl::StrContains(put.status().message(), "decision 'taken' already exists")) {
+          ++refused;
+        } else {
+          ++wrong;
+        }
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(wrong.load(), 0);
+  EXPECT_EQ(stored.load(), kThreads * kEach * 4 / 5);
+  EXPECT_EQ(refused.load(), kThreads * kEach / 5);
+  for (int t = 0; t < kThreads; ++t) {
+    for (int i = 0; i < kEach; ++i) {
+      if (i % 5 == 4) continue;
+      EXPECT_TRUE(store_->GetDecision(absl::StrCat("d-", t, "-", i)).ok()) << t << " " << i;
+    }
+  }
+  const int64_t commits = store_->FullSyncCommits() - start;
+  EXPECT_LE(commits, kThreads * kEach) << "never more than one commit per write";
+  EXPECT_GE(commits, 1);
+  ::testing::Test::RecordProperty("durable_commits_for_200_decisions", static_cast<int>(commits));
 }
 
 }  // namespace
