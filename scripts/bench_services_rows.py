@@ -130,9 +130,9 @@ class Rows:
         if pol:
             n, r = pol[0]
             out.append("* **Policy alone.** At %d robots it answers %.0f decisions/s of the %d asked (p99 %s); its "
-                       "largest hops at p50: %s. The store commits one decision at a time (one writer, "
-                       "synchronous=FULL), so concurrent decisions queue there; group commit of decisions is not "
-                       "built.\n"
+                       "largest hops at p50: %s. The store commits decisions in groups (one synchronous=FULL "
+                       "commit for every decision that queued meanwhile, docs/STORE.md \"Group commit\"), so the "
+                       "store decision hop holds one fsync and the wait for the batch before it.\n"
                        % (n, r["decisions_per_s"], n * 10, _ms(r["end_to_end_ms"]["p99"]), self._hops_line(r)))
         return "".join(out)
 
