@@ -37,7 +37,10 @@ if(CT_WERROR)
   add_compile_options(-Werror)
 endif()
 if(CT_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # -Wno-maybe-uninitialized: with the sanitizers at -O2, g++ 12 warns inside libstdc++'s
+  # std::regex (std::function moves), a false positive known to GCC.
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+                      -Wno-maybe-uninitialized)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(CT_TSAN)

@@ -7,6 +7,8 @@
 #                                   # ThreadSanitizer build in build-tsan/ (concurrency tests)
 #   CT_BUILD_TARGETS="a b" ...      # build only these targets (default: everything)
 #   CT_TEST_FILTER=tree scripts/test.sh   # only tests whose name matches
+#   CT_SANITIZER_SUBSET=0 ...       # skip the short ASan + UBSan run that follows a plain run (CI's
+#                                   # sanitizer subset: the tree, CSV, ids, image decoding; build-asan/)
 #   CT_DOCKER=1 scripts/test.sh     # ... then the compose deployment (scripts/compose-test.sh, as root;
 #                                   # about 15 min on a fresh machine, so not in CI's 30 minutes)
 set -euo pipefail
@@ -37,6 +39,14 @@ fi
 args=(--test-dir "$build" --output-on-failure -j "$jobs" --timeout 600)
 [[ -n ${CT_TEST_FILTER:-} ]] && args+=(-R "$CT_TEST_FILTER")
 ctest "${args[@]}"
+# CI's sanitizer subset, after a plain whole run: the code that parses outside bytes (images,
+# CSV) and the tree, under ASan + UBSan (about 3 minutes from a cold cache on 2 cores).
+if [[ ${CT_SANITIZE:-0} == 0 && ${CT_SANITIZER_SUBSET:-1} == 1 && -z ${CT_BUILD_TARGETS:-} && -z ${CT_TEST_FILTER:-} ]]; then
+  echo "== the sanitizer subset (ASan + UBSan, build-asan/)"
+  CT_SANITIZE=1 CT_SANITIZER_SUBSET=0 CT_BUILD_DIR=build-asan CT_DOCKER=0 \
+    CT_BUILD_TARGETS="tree_sklearn_parity_test tree_unit_test tree_diagnosis_test util_csv_test util_uuid_test util_sha256_test image_test" \
+    CT_TEST_FILTER='^(tree_|util_|image_test)' "$0"
+fi
 if [[ ${CT_DOCKER:-0} == 1 ]]; then
   CT_BUILD_DIR=$build scripts/compose-test.sh
 fi
