@@ -20,6 +20,8 @@ if [[ ${CT_SANITIZE:-0} == 1 ]]; then
   build=${CT_BUILD_DIR:-build-asan}
   # -O2 -g: the heavy tests (tree parity, concept training) would pass the timeout at -O0
   extra=(-DCT_SANITIZE=ON -DCMAKE_BUILD_TYPE=${CT_BUILD_TYPE:-RelWithDebInfo})
+  export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/scripts/lsan.supp}
+  export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1}
 elif [[ ${CT_SANITIZE:-0} == thread ]]; then
   build=${CT_BUILD_DIR:-build-tsan}
   extra=(-DCT_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)

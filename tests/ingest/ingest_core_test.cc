@@ -16,7 +16,7 @@ namespace concepttree::services {
 namespace {
 
 v1::Frame CameraFrame(int64_t seq, int w = 1280, int h = 720) {
-  cv::Mat rgb(h, w, CV_8UC3, cv::Scalar(static_cast<int>(seq * 10 % 255), 80, 160));
+  cv::Mat rgb(h, w, CV_8UC3, cv::Scalar(static_cast<int>(seq % 255 * 10 % 255), 80, 160));  // no overflow at 2^63-1
   v1::Frame f;
   f.set_robot_id("panda-1");
   f.set_camera_id("side");

@@ -211,7 +211,7 @@ std::vector<std::pair<std::string, std::string>> HostileRequests(const pb::Metho
       Fill(m.get(), mu, depth);
       requests.emplace_back(mu.name + (depth ? ", nested" : ""), m->SerializeAsString());
     }
-  requests.emplace_back("not a protobuf", std::string("\x0a\xff\xff\xff\xff\x0f garbage", 16));
+  requests.emplace_back("not a protobuf", std::string("\x0a\xff\xff\xff\xff\x0f garbage"));  // 14 bytes
   return requests;
 }
 
