@@ -1,6 +1,5 @@
 #include "services/gateway/gateway_service.h"
 
-#include <deque>
 #include <mutex>
 #include <optional>
 
@@ -11,6 +10,7 @@
 #include "services/common/rpc.h"
 #include "services/common/security.h"
 #include "services/common/server.h"
+#include "services/gateway/outbound_queue.h"
 
 namespace concepttree::services {
 
@@ -101,22 +101,18 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessio
   // At most this many messages wait for a controller that is not reading. Past it, nothing
   // more is queued (Send returns false): the command in flight fails, and the gateway's
   // heartbeat cannot go out, so the ticker drops the session. The stop is the exception: it
-  // always goes to the front of the queue.
+  // always goes to the front of the queue (OutboundQueue).
   static constexpr size_t kMaxQueued = 256;
 
   bool Enqueue(const v1::ControllerSessionResponse& m, bool urgent) {
     std::lock_guard<std::mutex> lock(mu_);
     if (finish_ || write_broken_) return false;
-    if (!urgent && queue_.size() >= kMaxQueued) {
-      if (!overflowed_)
+    const bool refused_before = queue_.refused();
+    if (!queue_.Push(m, urgent)) {
+      if (!refused_before)
         LogLine("gateway", LogFields({{"event", "controller_not_reading"}, {"peer", peer_}, {"queued", queue_.size()}}));
-      overflowed_ = true;
       return false;
     }
-    if (urgent)
-      queue_.push_front(m);
-    else
-      queue_.push_back(m);
     PumpLocked();
     return true;
   }
@@ -180,7 +176,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessio
     writing_ = false;
     if (!ok) {
       write_broken_ = true;  // the stream is gone; nothing more will be written
-      queue_.clear();
+      queue_.Clear();
     }
     PumpLocked();
   }
@@ -207,8 +203,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessio
   void PumpLocked() {
     if (finished_ || writing_) return;
     if (!queue_.empty() && !write_broken_) {
-      current_ = std::move(queue_.front());
-      queue_.pop_front();
+      current_ = *queue_.Pop();
       writing_ = true;
       StartWrite(&current_);
       return;
@@ -227,11 +222,10 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ControllerSessio
 
   std::mutex mu_;
   std::string session_;
-  std::deque<v1::ControllerSessionResponse> queue_;
+  OutboundQueue queue_{kMaxQueued};
   v1::ControllerSessionResponse current_;
   bool writing_ = false;
   bool write_broken_ = false;
-  bool overflowed_ = false;
   std::optional<grpc::Status> finish_;
   bool finished_ = false;
 };

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <deque>
 #include <map>
 #include <memory>
@@ -31,12 +32,18 @@ class FakeLink : public ControllerLink {
   bool Send(const v1::ControllerSessionResponse& m, bool urgent) override {
     std::lock_guard<std::mutex> lock(mu_);
     if (closed_) return false;
+    if (!urgent && inbox_.size() >= capacity_) return false;  // as the reactor's OutboundQueue
     if (urgent)
       inbox_.push_front(m);
     else
       inbox_.push_back(m);
     all_.push_back(m);
     return true;
+  }
+  // At most this many unread messages, as the real stream's queue bounds them.
+  void SetCapacity(size_t n) {
+    std::lock_guard<std::mutex> lock(mu_);
+    capacity_ = n;
   }
   void Close(const absl::Status& s) override {
     std::lock_guard<std::mutex> lock(mu_);
@@ -75,6 +82,7 @@ class FakeLink : public ControllerLink {
   std::vector<v1::ControllerSessionResponse> all_;
   bool closed_ = false;
   absl::Status close_status_;
+  size_t capacity_ = SIZE_MAX;
 };
 
 // Behaviour of the fake controller.
@@ -108,6 +116,8 @@ class FakeController {
   FakeLink* link() { return link_.get(); }
   const std::string& session() const { return session_; }
   void Silence() { silent_ = true; }
+  // Goes on sending heartbeats but reads nothing more from the gateway.
+  void StopReading() { deaf_ = true; }
 
  private:
   void Send(const v1::ControllerSessionRequest& m) {
@@ -133,7 +143,9 @@ class FakeController {
         Send(hb);
         next_beat = Clock::now() + std::chrono::milliseconds(10);
       }
-      while (auto m = link_->Pop()) {
+      while (!deaf_) {
+        auto m = link_->Pop();
+        if (!m) break;
         if (m->has_begin_episode()) {
           v1::ControllerSessionRequest r;
           r.mutable_ready()->set_episode_id(m->begin_episode().episode_id());
@@ -183,6 +195,7 @@ class FakeController {
   std::string session_;
   std::atomic<bool> stop_{false};
   std::atomic<bool> silent_{false};
+  std::atomic<bool> deaf_{false};
   std::thread thread_;
 };
 

@@ -15,6 +15,7 @@
 #include "services/gateway/estop_latch.h"
 #include "services/gateway/event_log.h"
 #include "services/gateway/gateway_core.h"
+#include "services/gateway/outbound_queue.h"
 #include "services/gateway/session_table.h"
 #include "tests/gateway/gateway_fakes.h"
 
@@ -259,6 +260,33 @@ TEST(GatewayCoreClock, LostDetectionUsesTheInjectedClock) {
   EXPECT_EQ(link->status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(std::string(link->status().message()), HasSubstr("lost after 60000 ms"));
   EXPECT_FALSE(core.ListRobots()[0].connected());
+}
+
+TEST(OutboundQueue, FullRefusesMoreButTheStopIsNeverRefusedAndGoesFirst) {
+  OutboundQueue q(3);
+  auto beat = [](int64_t s) {
+    v1::ControllerSessionResponse m;
+    m.mutable_heartbeat()->mutable_time()->set_seconds(s);
+    return m;
+  };
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(q.Push(beat(i), false));
+  EXPECT_FALSE(q.refused());
+  EXPECT_FALSE(q.Push(beat(3), false)) << "a fourth message waits for a controller that is not reading";
+  EXPECT_TRUE(q.refused());
+  EXPECT_EQ(q.size(), 3u) << "nothing queued by the refused push";
+  v1::ControllerSessionResponse stop;
+  stop.mutable_estop()->set_estop_id("s-1");
+  EXPECT_TRUE(q.Push(stop, true)) << "the stop is never refused";
+  auto first = q.Pop();
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(first->estop().estop_id(), "s-1") << "the stop is written before everything queued";
+  for (int i = 0; i < 3; ++i) {
+    auto m = q.Pop();
+    ASSERT_TRUE(m.has_value());
+    EXPECT_EQ(m->heartbeat().time().seconds(), i) << "the rest keep their order";
+  }
+  EXPECT_FALSE(q.Pop().has_value());
+  EXPECT_TRUE(q.Push(beat(4), false)) << "room again once the controller reads";
 }
 
 }  // namespace

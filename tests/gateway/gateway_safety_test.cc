@@ -308,5 +308,19 @@ TEST(GatewayCore, AStopIsAcknowledgedOrTheControllerLosesItsSession) {
   EXPECT_FALSE(RobotIn(core, "r2").estop_acknowledged());
 }
 
+TEST(GatewayCore, AControllerThatStopsReadingLosesItsSession) {
+  FakePeers peers;
+  GatewayCore core(FastOptions(), peers.Make());  // a heartbeat to each controller every 20 ms
+  FakeController reader(&core, "r1", kSkills);
+  FakeController deaf(&core, "r2", kSkills);
+  deaf.link()->SetCapacity(16);
+  deaf.StopReading();  // it still sends its own heartbeats, so it is never silent
+  ASSERT_TRUE(WaitFor([&] { return !RobotIn(core, "r2").connected(); }))
+      << "a controller whose stream takes no more messages kept its session";
+  EXPECT_TRUE(deaf.link()->closed());
+  EXPECT_THAT(std::string(deaf.link()->close_status().message()), ::testing::HasSubstr("takes no more messages"));
+  EXPECT_TRUE(RobotIn(core, "r1").connected()) << "the controller that reads keeps its session";
+}
+
 }  // namespace
 }  // namespace concepttree::services
