@@ -54,9 +54,11 @@ EpisodeOutcome EpisodeRunner::Run() {
   if (!ready->ok()) return {absl::StrCat("the controller refused the episode: ", ready->reason())};
   e_->min_sequence = ready->observation_sequence() > 0 ? ready->observation_sequence() : LatestSequence() + 1;
   if (chooser_->wants_decision()) WarmUp();
-  for (int step = 0; step < e_->max_steps; ++step) {
+  for (int step = 0; step < e_->max_steps;) {
     if (std::string stop = WaitForTurn(); !stop.empty()) return {stop};
-    if (std::optional<EpisodeOutcome> end = RunStep(step)) return *end;
+    bool again = false;
+    if (std::optional<EpisodeOutcome> end = RunStep(step, &again)) return *end;
+    if (!again) ++step;
   }
   return {absl::StrCat("step limit (", e_->max_steps, ") reached")};
 }
@@ -124,7 +126,57 @@ std::string EpisodeRunner::WaitForTurn() {
   return "";
 }
 
-std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step) {
+std::string EpisodeRunner::PauseForTheStore(int step, const v1::CommandResult& rejected) {
+  const std::string why = absl::StrCat("step ", step, ": the store did not take the command's record; nothing moved");
+  if (state_->options.store_pause_ms <= 0 || !state_->peers.put_command) return rejected.reason();
+  if (++store_pauses_ > GatewayOptions::kMaxStorePauses)
+    return absl::StrCat(rejected.reason(), " (", GatewayOptions::kMaxStorePauses, " pauses for the store already)");
+  std::unique_lock<std::mutex> lock(state_->mu);
+  const bool paused_before = e_->paused;
+  e_->paused = true;
+  e_->phase = RunnerPhase::kPaused;
+  state_->EmitLocked(state_->EventFor(
+      *e_, v1::EPISODE_EVENT_PAUSED, step,
+      absl::StrCat(why, "; the step runs again on a fresh frame when the store takes records (up to ",
+                   state_->options.store_pause_ms, " ms), or on Resume or Step")));
+  const auto give_up = state_->Now() + std::chrono::milliseconds(state_->options.store_pause_ms);
+  std::string stop, back;
+  bool store_back = false;
+  while (true) {
+    stop = state_->StopReasonLocked(*e_, client_gone_);
+    if (!stop.empty()) break;
+    if (!e_->paused || e_->step_tokens > 0) {
+      back = "an operator resumed it";
+      break;
+    }
+    lock.unlock();
+    // The refused command's final row: an ended command stored again is a no-op, so this is
+    // also the probe that the store takes records again.
+    const bool stored = state_->peers.put_command(rejected).ok();
+    lock.lock();
+    if (stored) {
+      back = "the store takes records again";
+      store_back = true;
+      break;
+    }
+    if (state_->Now() >= give_up) break;
+    state_->WaitLocked(lock, std::min(give_up, state_->Now() + std::chrono::milliseconds(250)), [&] {
+      return !state_->StopReasonLocked(*e_, client_gone_).empty() || !e_->paused || e_->step_tokens > 0;
+    });
+  }
+  if (back.empty()) {
+    if (!stop.empty()) return stop;
+    return absl::StrCat(rejected.reason(), "; the store did not come back within ", state_->options.store_pause_ms,
+                        " ms");
+  }
+  // The store's return lifts only this pause (an operator's own pause stays); a Resume has
+  // cleared it already, and a Step's token is used by the next turn.
+  if (store_back) e_->paused = paused_before;
+  state_->EmitLocked(state_->EventFor(*e_, v1::EPISODE_EVENT_RESUMED, step, absl::StrCat(back, "; step ", step, " again")));
+  return "";
+}
+
+std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step, bool* again) {
   v1::StepOutcome out;
   out.set_step(step);
   const auto& expert = e_->library.expert_sequence();
@@ -158,8 +210,20 @@ std::optional<EpisodeOutcome> EpisodeRunner::RunStep(int step) {
     return end_with(reject);
   }
   // 6. The command and its outcome.
+  record_refused_ = false;
   const v1::CommandResult res = Execute(*skill, out.decision_id(), step, out.mutable_timings());
   StoreCommand(res);
+  if (record_refused_ && res.state() == v1::COMMAND_STATE_REJECTED) {
+    // Nothing moved. The step is decided again once the store is back (the refused command's
+    // row and this decision stay in the store's audit).
+    const std::string why = PauseForTheStore(step, res);
+    *again = why.empty();
+    if (*again) return std::nullopt;
+    out.set_command_id(res.command_id());
+    out.set_command_state(res.state());
+    out.set_reason(res.reason());
+    return end_with(why);
+  }
   out.set_command_id(res.command_id());
   out.set_command_state(res.state());
   if (!res.reason().empty()) out.set_reason(res.reason());
@@ -382,6 +446,7 @@ bool EpisodeRunner::RecordAheadLocked(std::unique_lock<std::mutex>& lock, Comman
   if (c->final()) return false;
   std::string stop;
   if (!recorded.ok()) {
+    record_refused_ = true;
     stop = absl::StrCat("the store did not take the command's record (", recorded.message(),
                         "); nothing moves that is not recorded");
   } else {

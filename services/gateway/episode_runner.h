@@ -53,8 +53,13 @@ class EpisodeRunner {
   void WarmUp();
   // The pause gate before each step: "" to go on, else why the episode stops.
   std::string WaitForTurn();
-  // One step; an outcome when the episode ends with it.
-  std::optional<EpisodeOutcome> RunStep(int step);
+  // One step; an outcome when the episode ends with it. `*again`: the step is to run again
+  // (its command was not sent because the store would not record it, and the store is back).
+  std::optional<EpisodeOutcome> RunStep(int step, bool* again);
+  // After a command the store would not record: the episode pauses until the store takes
+  // `rejected`'s row, an operator resumes or steps it, or store_pause_ms passes. "" to run the
+  // step again, else why the episode ends.
+  std::string PauseForTheStore(int step, const v1::CommandResult& rejected);
   absl::Status WaitObservationPose();
   absl::StatusOr<v1::Frame> FetchFrame();
   absl::Status Decide(const v1::Frame& frame, const std::string& expected, v1::StepOutcome* out);
@@ -86,6 +91,8 @@ class EpisodeRunner {
   const std::shared_ptr<Episode> e_;
   const std::function<bool()> client_gone_;
   std::unique_ptr<SkillChooser> chooser_;
+  bool record_refused_ = false;  // the last command's PENDING record was refused by the store
+  int store_pauses_ = 0;
 };
 
 }  // namespace concepttree::services

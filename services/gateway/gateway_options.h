@@ -73,6 +73,12 @@ struct GatewayOptions {
   int stored_frame_wait_ms = 0;
   // After a cancel (deadline, abort), how long the controller has to confirm.
   int cancel_grace_ms = 3000;
+  // A command the store would not record is not sent, and its episode pauses: the step runs
+  // again, on a fresh frame, once the store takes records again (tried every 250 ms) or an
+  // operator resumes or steps it. Past this long, or after kMaxStorePauses pauses in one
+  // episode, the episode ends with the reason. 0: it ends at once.
+  int store_pause_ms = 10000;
+  static constexpr int kMaxStorePauses = 5;
   // How long a connected controller has to acknowledge an e-stop (EStopAcknowledged) before
   // its session is dropped as lost.
   int estop_ack_timeout_ms = 2000;

@@ -18,6 +18,9 @@ ABSL_FLAG(int, command_timeout_ms, 30000, "default per-command deadline");
 ABSL_FLAG(int, approval_timeout_ms, 60000, "default wait for an operator's approval (supervised mode)");
 ABSL_FLAG(int, observation_timeout_ms, 15000, "wait for the arm at the observation pose / EpisodeReady");
 ABSL_FLAG(int, frame_wait_ms, 5000, "wait for a camera frame newer than the last command's end");
+ABSL_FLAG(int, store_pause_ms, 10000,
+          "an episode whose command record the store refused pauses this long for the store to come back "
+          "(0..600000; 0: it ends at once)");
 ABSL_FLAG(int, stored_frame_wait_ms, 0,
           "wait up to this long for the decision frame to be stored before deciding (0: decide at once; the store "
           "links the decision to its frame when ingest stores it)");
@@ -46,6 +49,7 @@ int main(int argc, char** argv) {
   go.observation_timeout_ms = absl::GetFlag(FLAGS_observation_timeout_ms);
   go.frame_wait_ms = absl::GetFlag(FLAGS_frame_wait_ms);
   go.stored_frame_wait_ms = std::clamp(absl::GetFlag(FLAGS_stored_frame_wait_ms), 0, go.frame_wait_ms);
+  go.store_pause_ms = std::clamp(absl::GetFlag(FLAGS_store_pause_ms), 0, 600000);
   go.estop_state_path = absl::GetFlag(FLAGS_estop_state);
   go.log = [](const std::string& fields) { cs::LogLine("gateway", fields); };
   cs::GatewayCore core(go, cs::MakeGrpcGatewayPeers(store, ingest, policy, m.deadline_ms()));

@@ -15,6 +15,7 @@
 
 #include "common/util/csv.h"
 #include "gmock/gmock.h"
+#include "absl/strings/match.h"
 #include "gtest/gtest.h"
 #include "tests/gateway/gateway_core_fixture.h"
 #include "tests/gateway/gateway_fakes.h"
@@ -39,16 +40,47 @@ using gateway_test::Request;
 TEST(GatewayCore, ACommandTheStoreCannotRecordIsNotSent) {
   FakePeers peers;
   peers.store_down = true;
-  GatewayCore core(FastOptions(), peers.Make());
+  GatewayOptions o = FastOptions();
+  o.store_pause_ms = 300;
+  GatewayCore core(o, peers.Make());
   FakeController ctl(&core, "r1", kSkills);
   auto report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS, 3), nullptr);
   ASSERT_TRUE(report.ok()) << report.status();
   ASSERT_EQ(report->steps_size(), 1);
   EXPECT_EQ(report->steps(0).command_state(), v1::COMMAND_STATE_REJECTED);
   EXPECT_THAT(report->steps(0).reason(), HasSubstr("the store did not take the command's record"));
-  EXPECT_THAT(report->end_reason(), HasSubstr("rejected"));
+  EXPECT_THAT(report->end_reason(), HasSubstr("the store did not come back within 300 ms"))
+      << "it paused for the store, then ended";
   EXPECT_TRUE(ctl.link()->Commands().empty()) << "nothing moves that is not recorded";
   EXPECT_TRUE(core.ListRobots()[0].command_id().empty()) << "the robot is free again";
+}
+
+// The store back within store_pause_ms: the paused episode runs the step again and goes on.
+TEST(GatewayCore, AnEpisodePausedForTheStoreGoesOnWhenTheStoreIsBack) {
+  FakePeers peers;
+  peers.store_down = true;
+  GatewayOptions o = FastOptions();
+  o.store_pause_ms = 5000;
+  GatewayCore core(o, peers.Make());
+  FakeController ctl(&core, "r1", kSkills);
+  absl::StatusOr<v1::EpisodeReport> report;
+  std::thread runner([&] { report = core.RunEpisode(Request(v1::EPISODE_MODE_AUTONOMOUS, 3), nullptr); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // the first record refused, the episode paused
+  EXPECT_TRUE(ctl.link()->Commands().empty()) << "nothing sent while the store refuses records";
+  peers.store_down = false;
+  runner.join();
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(report->steps_size(), 3) << report->end_reason();
+  for (const auto& st : report->steps()) EXPECT_EQ(st.command_state(), v1::COMMAND_STATE_SUCCEEDED);
+  EXPECT_EQ(ctl.link()->Commands().size(), 3u) << "each step's command sent once, none for the refused one";
+  bool refused_row = false;
+  {
+    std::lock_guard<std::mutex> lock(peers.mu);
+    for (const auto& c : peers.stored_commands)
+      refused_row |= c.state() == v1::COMMAND_STATE_REJECTED &&
+                     absl::StrContains(c.reason(), "the store did not take the command's record");
+  }
+  EXPECT_TRUE(refused_row) << "the command that was not sent is stored once the store is back";
 }
 
 TEST(GatewayCore, StaleDecisionFrameIsNotSent) {
