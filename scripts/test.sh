@@ -20,9 +20,6 @@ if [[ ${CT_SANITIZE:-0} == 1 ]]; then
   build=${CT_BUILD_DIR:-build-asan}
   # -O2 -g: the heavy tests (tree parity, concept training) would pass the timeout at -O0
   extra=(-DCT_SANITIZE=ON -DCMAKE_BUILD_TYPE=${CT_BUILD_TYPE:-RelWithDebInfo})
-  # Full stacks for every allocation (OpenCV has no frame pointers), so a leak names its caller
-  # and scripts/lsan.supp can match it; about 20 % slower.
-  export ASAN_OPTIONS=${ASAN_OPTIONS:-fast_unwind_on_malloc=0}
   export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/scripts/lsan.supp}
   export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1}
 elif [[ ${CT_SANITIZE:-0} == thread ]]; then
