@@ -42,11 +42,11 @@ args=(--test-dir "$build" --output-on-failure -j "$jobs" --timeout 600)
 [[ -n ${CT_TEST_FILTER:-} ]] && args+=(-R "$CT_TEST_FILTER")
 ctest "${args[@]}"
 # CI's sanitizer subset, after a plain whole run: the code that parses outside bytes (images,
-# CSV) and the tree, under ASan + UBSan (about 3 minutes from a cold cache on 2 cores).
+# CSV) and the tree, under ASan + UBSan (about 2 minutes on 2 cores after the main build).
 if [[ ${CT_SANITIZE:-0} == 0 && ${CT_SANITIZER_SUBSET:-1} == 1 && -z ${CT_BUILD_TARGETS:-} && -z ${CT_TEST_FILTER:-} ]]; then
   echo "== the sanitizer subset (ASan + UBSan, build-asan/)"
   CT_SANITIZE=1 CT_SANITIZER_SUBSET=0 CT_BUILD_DIR=build-asan CT_DOCKER=0 \
-    CT_BUILD_TARGETS="tree_sklearn_parity_test tree_unit_test tree_diagnosis_test util_csv_test util_uuid_test util_sha256_test image_test" \
+    CT_BUILD_TARGETS="tree_sklearn_parity_test tree_unit_test tree_diagnosis_test util_csv_test util_lru_cache_test util_uuid_test util_sha256_test image_test" \
     CT_TEST_FILTER='^(tree_|util_|image_test)' "$0"
 fi
 if [[ ${CT_DOCKER:-0} == 1 ]]; then
