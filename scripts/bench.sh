@@ -113,8 +113,8 @@ if "BM_TreeReadRows" in tree:
     predict_note = (
         "* **Tree predict, batch.** The rows do not fit in the caches (%d x %d doubles, %.0f MB), and reading them\n"
         "  once, summing every value and nothing else (`BM_TreeReadRows`), takes %.1f ns per row in this run; each row's\n"
-        "  looked-up values lie in its five cache lines, so the predict (%.1f ns, %.2f× that read) is at the memory\n"
-        "  floor. 10× scikit-learn is %.1f ns per row, %.1f× below the time it takes to read the rows on this machine,\n"
+        "  looked-up values lie in its five cache lines, so the predict (%.1f ns, %.2f× that read) is near the\n"
+        "  memory floor. 10× scikit-learn is %.1f ns per row, %.1f× below the time it takes to read the rows on this machine,\n"
         "  so no traversal meets it on this input (a batched, branch-free one is not built: it would save\n"
         "  instructions, not memory traffic).\n" % (rows, sk["features"], rows * sk["features"] * 8 / 1e6, read_ns,
                                                   pred_all * 1e6 / rows, pred_all * 1e6 / rows / read_ns,
