@@ -216,9 +216,6 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const DatabaseOptions& 
           absl::StrCat("cannot switch '", path, "' to WAL journal mode (got '", got,
                        "'); is it on a network file system?"));
   }
-  db->synchronous_now_ = options.synchronous == DatabaseOptions::Synchronous::kFull
-                            ? DatabaseOptions::Synchronous::kNormal
-                            : DatabaseOptions::Synchronous::kFull;  // so that SetSynchronous runs the PRAGMA
   if (absl::Status s = db->SetSynchronous(options.synchronous); !s.ok()) return s;
   if (options.max_bytes < 0)
     return absl::InvalidArgumentError(absl::StrCat("max_bytes must be >= 0 (0 = no cap), got ", options.max_bytes));

@@ -29,6 +29,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -172,7 +173,7 @@ class Database {
   absl::Status SetSynchronous(DatabaseOptions::Synchronous level);
 
   DatabaseOptions options_;
-  DatabaseOptions::Synchronous synchronous_now_ = DatabaseOptions::Synchronous::kNormal;
+  std::optional<DatabaseOptions::Synchronous> synchronous_now_;  // unset until the first PRAGMA
   int64_t full_sync_commits_ = 0;
   sqlite3* db_ = nullptr;
   struct CacheEntry {
